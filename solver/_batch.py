@@ -1,0 +1,432 @@
+"""Vectorised peaks of many scenarios sharing one topology (modal exponential sums)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._model import Body, LinearModel, Load
+from ._pulses import Pulse, make_pulse
+from ._simulate import BODY_QUANTITIES, simulate
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
+BATCH_PULSES = ("half_sine", "haversine", "triangular", "rectangular")
+_COND_LIMIT = 1e6
+_MAX_SEARCH = 8192
+
+
+@dataclass(frozen=True)
+class BatchPeaks:
+    """Peaks of S scenarios.
+
+    Attributes
+    ----------
+    channels : tuple of str
+        ``<body>.displacement|velocity|acceleration``, in column order.
+    max, t_max, min, t_min : ndarray, shape (S, n_channels)
+        Exact extrema and their times [s], units of the channel.
+    method : ndarray of str, shape (S,)
+        ``"modal"`` for the vectorised path, ``"exact-expm"`` where a scenario fell back to
+        :func:`simulate` (ill-conditioned eigenvectors or resonant forcing).
+    """
+
+    channels: tuple[str, ...]
+    max: Array
+    t_max: Array
+    min: Array
+    t_min: Array
+    method: NDArray[np.str_]
+
+    def column(self, channel: str) -> int:
+        return self.channels.index(channel)
+
+
+@dataclass
+class _Piece:
+    start: Array  # (S,)
+    length: Array  # (S,)
+    nu: CArray  # (S, R)
+    g: CArray  # (S, L, R)
+    p0: Array  # (S, L)
+    p1: Array  # (S, L)
+
+
+def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[_Piece]:
+    S, L = F.shape
+    z = np.zeros((S, L))
+    nor = np.zeros((S, 0), complex)
+    gor = np.zeros((S, L, 0), complex)
+    zero = np.zeros(S)
+    w = math.pi / T
+    if kind == "half_sine":
+        nu = np.stack([1j * w, -1j * w], axis=1)
+        g = np.stack([-0.5j * F, 0.5j * F], axis=2)
+        pieces = [_Piece(zero, T, nu, g, z, z)]
+    elif kind == "haversine":
+        nu = np.stack([2j * w, -2j * w], axis=1)
+        g = np.stack([-0.25 * F, -0.25 * F], axis=2).astype(complex)
+        pieces = [_Piece(zero, T, nu, g, 0.5 * F, z)]
+    elif kind == "triangular":
+        half = T / 2
+        slope = F / half[:, None]
+        pieces = [_Piece(zero, half, nor, gor, z, slope), _Piece(half, half, nor, gor, F, -slope)]
+    elif kind == "rectangular":
+        pieces = [_Piece(zero, T, nor, gor, F, z)]
+    else:
+        raise ValueError(f"batch evaluation supports pulses {BATCH_PULSES}, not {kind!r}")
+    pieces.append(_Piece(T, end - T, nor, gor, z, z))
+    return pieces
+
+
+def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) -> Array:
+    if value is None:
+        return default[None, :]
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1 and default.size == 1 and arr.shape[0] != 1:
+        arr = arr[:, None]
+    arr = np.atleast_2d(arr)
+    if arr.shape[1] != default.size:
+        raise ValueError(f"{name} must have {default.size} columns, got shape {arr.shape}")
+    if S is not None and arr.shape[0] not in (1, S):
+        raise ValueError(f"{name} has {arr.shape[0]} rows, expected {S}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffness: ArrayLike | None = None,
+                damping: ArrayLike | None = None, initial_displacement: ArrayLike | None = None,
+                initial_velocity: ArrayLike | None = None, peak_force: ArrayLike | None = None,
+                duration: ArrayLike | None = None, end_time: float = 2.0) -> BatchPeaks:
+    """Exact body peaks of many variants of ``model`` in one vectorised evaluation.
+
+    Every argument is an array with one row per scenario (or one row shared by all);
+    omitted ones take ``model``'s values. All loads share one pulse kind (one of
+    ``BATCH_PULSES``) and one duration per scenario.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The shared topology and default values.
+    masses : array_like, shape (S, n_bodies)
+        Body masses [kg].
+    stiffness, damping : array_like, shape (S, n_elements)
+        Element spring rates [N/m] and dashpot coefficients [N s/m].
+    initial_displacement, initial_velocity : array_like, shape (S, n_bodies)
+        Initial conditions [m], [m/s].
+    peak_force : array_like, shape (S, n_loads)
+        Peak force of each load [N].
+    duration : array_like, shape (S,)
+        Pulse duration [s], shared by the loads of a scenario, < end_time.
+    end_time : float
+        End of the time window [s].
+
+    Returns
+    -------
+    BatchPeaks
+        Extrema of every body displacement, velocity and acceleration over [0, end_time].
+
+    Examples
+    --------
+    >>> from solver import paper_model
+    >>> bp = batch_peaks(paper_model(), peak_force=[[72000.0], [36000.0]])
+    >>> [round(float(v), 5) for v in bp.max[:, bp.column("chassis.displacement")]]
+    [0.33708, 0.16854]
+    """
+    if not model.loads:
+        raise ValueError("batch evaluation needs at least one load")
+    kinds = {ld.pulse.kind for ld in model.loads}
+    if len(kinds) != 1 or next(iter(kinds)) not in BATCH_PULSES:
+        raise ValueError(f"all loads must share one pulse kind among {BATCH_PULSES}, got {sorted(kinds)}")
+    kind = next(iter(kinds))
+    durs = {float(getattr(ld.pulse, "duration")) for ld in model.loads}  # noqa: B009
+    if len(durs) != 1:
+        raise ValueError("all loads must share one pulse duration")
+    forces = np.array([float(getattr(ld.pulse, "peak_force")) for ld in model.loads])  # noqa: B009
+    args = {
+        "masses": (masses, np.diag(model.M).copy()),
+        "stiffness": (stiffness, model.stiffnesses),
+        "damping": (damping, model.dampings),
+        "initial_displacement": (initial_displacement, model.x0),
+        "initial_velocity": (initial_velocity, model.v0),
+        "peak_force": (peak_force, forces),
+        "duration": (duration, np.array([durs.pop()])),
+    }
+    rows = [_as_2d(k, v, d, None).shape[0] for k, (v, d) in args.items() if v is not None]
+    S = max(rows, default=1)
+    P = {k: np.ascontiguousarray(np.broadcast_to(_as_2d(k, v, d, S), (S, d.size)), dtype=float)
+         for k, (v, d) in args.items()}
+    end_time = float(end_time)
+    if not math.isfinite(end_time) or end_time <= 0:
+        raise ValueError("end_time must be finite and > 0")
+    if np.any(P["masses"] <= 0) or np.any(P["stiffness"] < 0) or np.any(P["damping"] < 0):
+        raise ValueError("masses must be > 0, stiffness and damping >= 0")
+    T = P["duration"][:, 0]
+    if np.any(T <= 0) or np.any(T >= end_time):
+        raise ValueError("duration must be > 0 and < end_time")
+
+    n = len(model.bodies)
+    names = tuple(f"{b}.{qn}" for qn in BODY_QUANTITIES for b in model.body_names)
+    out = {k: np.zeros((S, 3 * n)) for k in ("max", "t_max", "min", "t_min")}
+    bad = np.zeros(S, bool)
+    idx = np.arange(S)
+    chunk = 256
+    for c0 in range(0, S, chunk):
+        sel = idx[c0:c0 + chunk]
+        res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time)
+        for k in out:
+            out[k][sel] = res[k]
+        bad[sel] = b
+    for s in np.nonzero(bad)[0]:
+        sub = _scenario(model, P, int(s), kind)
+        pk = simulate(sub, end_time, min(1e-3, float(T[s]) / 50)).peaks
+        for j, nm in enumerate(names):
+            out["max"][s, j], out["t_max"][s, j] = pk.max[nm].value, pk.max[nm].time
+            out["min"][s, j], out["t_min"][s, j] = pk.min[nm].value, pk.min[nm].time
+    method = np.where(bad, "exact-expm", "modal")
+    return BatchPeaks(channels=names, max=out["max"], t_max=out["t_max"], min=out["min"], t_min=out["t_min"],
+                      method=method)
+
+
+_DEATH = 30.0  # a mode whose amplitude fell by e**-30 can no longer shape extrema
+_SPACING = math.pi / 2  # search points per radian of the fastest live oscillation
+
+
+def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array, Array]:
+    """Split [0, length] at t_f: fine spacing while fast modes live, coarse after; returns (t_f, w0, w1).
+
+    The spacing follows the fastest live time scale ``|mu|`` (not only oscillation: a sum of real
+    exponentials also has extrema). A mode is live until its largest share of any channel has
+    decayed below 1e-12 of that channel's largest modal amplitude.
+    """
+    om = np.abs(mu)
+    rate = -mu.real
+    amp = np.abs(coef)  # (S, nch, K)
+    rel = np.max(amp / np.maximum(np.max(amp, axis=2, keepdims=True), 1e-300), axis=1)  # (S, K)
+    with np.errstate(divide="ignore"):
+        life = np.maximum(np.log(np.maximum(rel, 1e-300) / 1e-12), 0.0)
+        death = np.where(rate > 0, life / np.maximum(rate, 1e-300), np.where(rel > 0, np.inf, 0.0))
+    cand = np.concatenate([np.zeros((mu.shape[0], 1)), np.minimum(death, length[:, None])], axis=1)
+    alive = death[:, None, :] > cand[:, :, None]  # (S, C, K)
+    om_after = np.max(np.where(alive, om[:, None, :], 0.0), axis=2)  # (S, C)
+    om0 = np.max(np.where(death > 0, om, 0.0), axis=1)
+    cost = cand * om0[:, None] + (length[:, None] - cand) * om_after
+    j = np.argmin(cost, axis=1)
+    r = np.arange(mu.shape[0])
+    return cand[r, j], om0, om_after[r, j]
+
+
+def _grid(mu: CArray, tf: Array, length: Array, w0: Array, w1: Array) -> tuple[Array, CArray]:
+    """Search times (S, M) and exponentials (S, K, M) on two uniform windows."""
+    Ma = int(min(_MAX_SEARCH, math.ceil(float(np.max(tf * w0, initial=0.0)) / _SPACING) + 2))
+    Mb = int(min(_MAX_SEARCH, math.ceil(float(np.max((length - tf) * w1, initial=0.0)) / _SPACING) + 2))
+    S, K = mu.shape
+    E = np.empty((S, K, Ma + Mb), complex)
+    times = np.empty((S, Ma + Mb))
+    for a, b, M, off in ((np.zeros_like(tf), tf, Ma, 0), (tf, length, Mb, Ma)):
+        ds = (b - a) / (M - 1)
+        blk = E[:, :, off:off + M]
+        blk[:, :, 0] = np.exp(mu * a[:, None])
+        blk[:, :, 1:] = np.exp(mu * ds[:, None])[:, :, None]
+        np.cumprod(blk, axis=2, out=blk)
+        times[:, off:off + M] = a[:, None] + ds[:, None] * np.arange(M)[None, :]
+    return times, E
+
+
+def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str,
+                 end_time: float) -> tuple[dict[str, Array], NDArray[np.bool_]]:
+    n, L = len(model.bodies), len(model.loads)
+    mass, k, c = P["masses"], P["stiffness"], P["damping"]
+    T, F = P["duration"][:, 0], P["peak_force"]
+    S, N = mass.shape[0], 2 * n
+    D = model.D
+    minv = 1.0 / mass
+    A = np.zeros((S, N, N))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, k, D)
+    A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
+    Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
+    lam, V = np.linalg.eig(A)
+    Vn = V / np.linalg.norm(V, axis=1, keepdims=True)
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(Vn)
+    bad = ~np.isfinite(cond) | (cond > _COND_LIMIT)
+    Vinv = np.linalg.inv(np.where(bad[:, None, None], np.eye(N), V))
+    beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
+    z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
+    q = np.einsum("sij,sj->si", Vinv, z0)
+    An = A[:, n:, :]
+    scale = np.max(np.abs(lam), axis=1) + 1.0
+    nch = 3 * n
+    best = {sgn: (np.full((S, nch), -np.inf), np.zeros((S, nch))) for sgn in (1.0, -1.0)}
+    cands: list[dict[str, Any]] = []
+    Kmax = N + 2
+    for pc in _pulse_pieces(kind, F, T, end_time):
+        R = pc.nu.shape[1]
+        mu = np.concatenate([lam, pc.nu], axis=1)  # (S, K)
+        with np.errstate(all="ignore"):
+            if R:
+                den = pc.nu[:, None, :] - lam[:, :, None]
+                bad |= np.any(np.abs(den) < 1e-6 * scale[:, None, None], axis=(1, 2))
+                qr = (beta @ pc.g) / den
+            else:
+                qr = np.zeros((S, N, 0), complex)
+            P0 = np.einsum("sil,sl->si", beta, pc.p0)
+            P1 = np.einsum("sil,sl->si", beta, pc.p1)
+            poly = bool(np.any(pc.p0) or np.any(pc.p1))
+            if poly:
+                bad |= np.any(np.abs(lam) < 1e-9 * scale[:, None], axis=1)
+                a1 = -P1 / lam
+                a0 = -P0 / lam - P1 / lam**2
+            else:
+                a1 = a0 = np.zeros((S, N), complex)
+        qh = q - qr.sum(axis=2) - a0
+        Zc = np.concatenate([V * qh[:, None, :], V @ qr], axis=2)  # z(s) = Re(Zc e^{mu s}) + Z0 + Z1 s
+        Z0 = np.einsum("sij,sj->si", V, a0).real
+        Z1 = np.einsum("sij,sj->si", V, a1).real
+        Uc = np.concatenate([np.zeros((S, L, N), complex), pc.g], axis=2)
+        Ac = An @ Zc + Bn @ Uc
+        A0 = np.einsum("sij,sj->si", An, Z0) + np.einsum("sil,sl->si", Bn, pc.p0)
+        A1 = np.einsum("sij,sj->si", An, Z1) + np.einsum("sil,sl->si", Bn, pc.p1)
+        coef = np.concatenate([Zc, Ac, Ac * mu[:, None, :]], axis=1)  # rows: x, v, a, jerk
+        cst = np.concatenate([Z0, A0, A1], axis=1)
+        lin = np.concatenate([Z1, A1, np.zeros((S, n))], axis=1)
+        length = pc.length.copy()
+        if R == 0 and not poly:
+            length = np.minimum(length, _cutoff(coef[:, :nch], mu, best, length))
+        tf, w0, w1 = _windows(mu, coef[:, :nch], length)
+        for sel in _buckets(tf * w0 + (length - tf) * w1):
+            sg, E = _grid(mu[sel], tf[sel], length[sel], w0[sel], w1[sel])
+            cs = coef[sel]
+            creal = np.concatenate([cs.real, -cs.imag], axis=2)
+            Y = creal @ np.concatenate([E.real, E.imag], axis=1)
+            if poly:
+                Y += cst[sel][:, :, None]
+                Y += lin[sel][:, :, None] * sg[:, None, :]
+            val, dval = Y[:, :nch], Y[:, n:]
+            ii, jj = np.indices((sel.size, nch))
+            width = np.diff(sg, axis=1)
+            neg = dval <= 0
+            si_all, ci_all, ki_all = np.nonzero(neg[:, :, :-1] != neg[:, :, 1:])
+            falling = ~neg[si_all, ci_all, ki_all]
+            for sgn in (1.0, -1.0):
+                kb = np.argmax(val, axis=2) if sgn > 0 else np.argmin(val, axis=2)
+                vb = sgn * val[ii, jj, kb]
+                bv, bt = best[sgn]
+                upd = vb > bv[sel]
+                bv[sel] = np.where(upd, vb, bv[sel])
+                bt[sel] = np.where(upd, sg[ii, kb] + pc.start[sel][:, None], bt[sel])
+                pick = falling if sgn > 0 else ~falling
+                si, ci, ki = si_all[pick], ci_all[pick], ki_all[pick]
+                gl, gr = sgn * dval[si, ci, ki], sgn * dval[si, ci, ki + 1]
+                wd = width[si, ki]
+                bound = np.maximum(val[si, ci, ki], val[si, ci, ki + 1]) * sgn + wd * np.maximum(gl, -gr)
+                keep = (wd > 0) & (gl > 0) & (gr <= 0) & (bound >= bv[sel][si, ci])
+                si, ci, ki, gl, gr, wd, bound = (x[keep] for x in (si, ci, ki, gl, gr, wd, bound))
+                if si.size == 0:
+                    continue
+                padc = ((0, 0), (0, Kmax - E.shape[1]))
+                cands.append({
+                    "scen": sel[si], "ch": ci, "sgn": np.full(si.size, sgn), "bound": bound,
+                    "tl": sg[si, ki], "width": wd, "gl": gl, "gr": gr, "start": pc.start[sel][si],
+                    "e0": np.pad(E[si, :, ki], padc), "mu": np.pad(mu[sel][si], padc),
+                    "cd": np.pad(cs[si, n + ci], padc), "cv": np.pad(cs[si, ci], padc),
+                    "d0": cst[sel][si, n + ci], "d1": lin[sel][si, n + ci],
+                    "v0": cst[sel][si, ci], "v1": lin[sel][si, ci],
+                })
+        eL = np.exp(mu * pc.length[:, None])
+        zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
+        q = np.einsum("sij,sj->si", Vinv, zL)
+    if cands:
+        C = {key: np.concatenate([c[key] for c in cands]) for key in cands[0]}
+        up = C["sgn"] > 0
+        need = np.where(up, best[1.0][0][C["scen"], C["ch"]], best[-1.0][0][C["scen"], C["ch"]])
+        keep = C["bound"] >= need
+        C = {key: v[keep] for key, v in C.items()}
+        tv, vv = _refine(C)
+        for sgn in (1.0, -1.0):
+            m_ = C["sgn"] == sgn
+            bv, bt = best[sgn]
+            order = np.argsort(vv[m_], kind="stable")
+            sc, ch, v_, t_ = C["scen"][m_][order], C["ch"][m_][order], vv[m_][order], tv[m_][order]
+            better = v_ > bv[sc, ch]
+            # ascending order: the last write per (scenario, channel) is the largest value
+            bv[sc[better], ch[better]] = v_[better]
+            bt[sc[better], ch[better]] = t_[better] + C["start"][m_][order][better]
+    mx, tmx = best[1.0]
+    mn, tmn = best[-1.0]
+    return {"max": mx, "t_max": tmx, "min": -mn, "t_min": tmn}, bad
+
+
+def _cutoff(coef: CArray, mu: CArray, best: dict[float, tuple[Array, Array]], length: Array) -> Array:
+    """Time after which the envelope of every channel of a free piece stays below what is already found."""
+    need = np.maximum(np.minimum(best[1.0][0], best[-1.0][0]), 0.0)  # (S, nch)
+    amp = np.abs(coef)  # (S, nch, K)
+    rate = -mu.real
+    ts = length[:, None] * np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])[None, :]  # (S, 64)
+    env = np.einsum("sck,skt->sct", amp, np.exp(-rate[:, :, None] * ts[:, None, :]))
+    above = env >= need[:, :, None] * (1 - 1e-12)
+    last = np.where(above.any(axis=1), np.arange(64)[None, :], 0).max(axis=1)
+    nxt = np.minimum(last + 1, 63)
+    return ts[np.arange(ts.shape[0]), nxt]
+
+
+def _buckets(need: Array) -> list[NDArray[np.int_]]:
+    """Group scenarios whose search grids are of similar size (powers of two)."""
+    key = np.ceil(np.log2(np.maximum(need, 1.0))).astype(int)
+    return [np.nonzero(key == k)[0] for k in np.unique(key)]
+
+
+def _refine(C: dict[str, Any]) -> tuple[Array, Array]:
+    """Safeguarded Newton on each candidate's derivative in [tl, tl + width]; returns (local time, value)."""
+    sgn, tl, width = C["sgn"], C["tl"], C["width"]
+    e0, mu, cd = C["e0"], C["mu"], C["cd"]
+    d0, d1 = C["d0"], C["d1"]
+    gl, gr = C["gl"], C["gr"]
+    lo, hi = np.zeros_like(tl), width.copy()
+    with np.errstate(all="ignore"):
+        tau = width * gl / (gl - gr)
+    tau = np.where(np.isfinite(tau), np.clip(tau, 0.0, width), 0.5 * width)
+    act = np.arange(tl.size)
+    for _it in range(60):
+        if act.size == 0:
+            break
+        t_a = tau[act]
+        ce = cd[act] * e0[act] * np.exp(mu[act] * t_a[:, None])
+        s_a = sgn[act]
+        g = s_a * (ce.sum(axis=1).real + d0[act] + d1[act] * (tl[act] + t_a))
+        dg = s_a * ((ce * mu[act]).sum(axis=1).real + d1[act])
+        pos = g > 0
+        lo[act] = np.where(pos, t_a, lo[act])
+        hi[act] = np.where(pos, hi[act], t_a)
+        with np.errstate(all="ignore"):
+            step = np.where(g == 0, 0.0, g / dg)
+        new = t_a - step
+        tol = 1e-11 * width[act]
+        conv = np.abs(step) <= tol
+        bad = ~conv & (~np.isfinite(new) | (new <= lo[act]) | (new >= hi[act]))
+        new = np.where(bad, 0.5 * (lo[act] + hi[act]), new)
+        done = conv | (hi[act] - lo[act] <= tol)
+        tau[act] = new
+        act = act[~done]
+    val = sgn * ((C["cv"] * e0 * np.exp(mu * tau[:, None])).sum(axis=1).real + C["v0"] + C["v1"] * (tl + tau))
+    return tl + tau, val
+
+
+def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
+    bodies = [Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
+              for i, b in enumerate(model.bodies)]
+    elements = [replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j])
+                for j, e in enumerate(model.elements)]
+    loads = [Load(ld.body, _pulse(kind, P["peak_force"][s, j], P["duration"][s, 0]))
+             for j, ld in enumerate(model.loads)]
+    return LinearModel(bodies, elements, loads)
+
+
+def _pulse(kind: str, F: float, T: float) -> Pulse:
+    return make_pulse(kind, peak_force=float(F), duration=float(T))

@@ -1,0 +1,178 @@
+"""Exact piecewise propagation of ``z' = A z + Bz u(t)`` on a uniform output grid.
+
+On every interval where each load is a closed-form term, the input is the output of an
+autonomous linear exosystem ``w' = S w``; the augmented state ``[z, w]`` then follows
+``expm(A_aug s)`` exactly, so samples carry no time-step error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+
+from ._model import LinearModel
+from ._pulses import Term
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class Piece:
+    """One interval ``[start, end)`` with its augmented system."""
+
+    start: float
+    end: float
+    A: Array  # augmented system matrix, (N + 2p, N + 2p)
+    w0: Array  # exosystem state at the piece start, (2p,)
+    G: Array  # u = G @ w, (n_loads, 2p)
+    first: int = 0  # index of the first grid sample in the piece
+    count: int = 0  # number of grid samples in the piece
+    z_start: Array | None = None  # augmented state at ``start``
+    z_end: Array | None = None  # augmented state at ``end`` (left limit)
+
+    @property
+    def length(self) -> float:
+        return self.end - self.start
+
+    def phi(self, tau: float) -> Array:
+        return np.asarray(sla.expm(self.A * tau))
+
+    def state_at(self, s: Array) -> Array:
+        """Augmented states at local times ``s`` (shape (N_aug, len(s)))."""
+        assert self.z_start is not None
+        mats = sla.expm(self.A[None, :, :] * np.asarray(s, dtype=float)[:, None, None])
+        return np.einsum("kij,j->ik", mats, self.z_start)
+
+
+def _shift(term: Term, delta: float) -> Term:
+    if delta == 0.0:
+        return term
+    if term.kind == "poly":
+        return Term("poly", term.a + term.b * delta, term.b)
+    c, s = math.cos(term.w * delta), math.sin(term.w * delta)
+    return Term("sin", term.a * c - term.b * s, term.a * s + term.b * c, term.w)
+
+
+def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
+    """Split ``[0, end_time]`` at every pulse breakpoint and build each piece's exosystem."""
+    A0, Bz = model.state_matrices()
+    N = A0.shape[0]
+    cuts = {0.0, float(end_time)}
+    seglists = [ld.pulse.segments() for ld in model.loads]
+    for segs in seglists:
+        for sg in segs:
+            for x in (sg.start, sg.end):
+                if 0.0 < x < end_time:
+                    cuts.add(float(x))
+    edges = sorted(cuts)
+    pieces = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        terms: list[tuple[int, Term]] = []
+        for li, segs in enumerate(seglists):
+            for sg in segs:
+                if sg.start <= a < sg.end:
+                    terms.extend((li, _shift(tm, a - sg.start)) for tm in sg.terms)
+        p = len(terms)
+        Aa = np.zeros((N + 2 * p, N + 2 * p))
+        Aa[:N, :N] = A0
+        w0 = np.zeros(2 * p)
+        G = np.zeros((len(model.loads), 2 * p))
+        for j, (li, tm) in enumerate(terms):
+            i0 = N + 2 * j
+            if tm.kind == "poly":
+                Aa[i0 + 1, i0] = 1.0  # d/ds [1, s] = [0, 1]
+                w0[2 * j] = 1.0
+            else:
+                Aa[i0, i0 + 1] = tm.w  # d/ds [sin, cos] = w [cos, -sin]
+                Aa[i0 + 1, i0] = -tm.w
+                w0[2 * j + 1] = 1.0
+            G[li, 2 * j] = tm.a
+            G[li, 2 * j + 1] = tm.b
+        Aa[:N, N:] = Bz @ G
+        pieces.append(Piece(a, b, Aa, w0, G))
+    return pieces
+
+
+def _doubling(P: Array, out: Array) -> None:
+    """Fill columns ``out[:, k] = P**k @ out[:, 0]`` in O(log k) matrix products."""
+    count = out.shape[1]
+    filled = 1
+    while filled < count:
+        k = min(filled, count - filled)
+        np.matmul(P, out[:, :k], out=out[:, filled:filled + k])
+        filled += k
+        if filled < count:
+            P = P @ P
+
+
+def grid_size(end_time: float, h: float) -> int:
+    """Number of samples of the grid 0, h, ..., <= end_time."""
+    ratio = end_time / h
+    n = math.floor(ratio + 1e-9 * max(1.0, ratio))
+    return n + 1
+
+
+def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> Array:
+    """Augmented states on the grid, shape (N + 2 max(p), n_samples), Fortran order.
+
+    Piece ``j`` owns columns ``first:first+count`` and rows ``:N+2p_j`` (the rest are zero);
+    fills each piece's ``first``, ``count``, ``z_start`` and ``z_end``.
+    """
+    N = z0.shape[0]
+    rows = max(pc.A.shape[0] for pc in pieces)
+    out = np.zeros((rows, n_samples), order="F")
+    z = z0.astype(float)
+    cache: dict[tuple[int, float], Array] = {}
+
+    def phi(pi: int, tau: float) -> Array:
+        key = (pi, round(tau / h, 9))
+        if key not in cache:
+            if pieces[pi].A.shape[0] == N:
+                # the free system's exponential is the leading block of any augmented one
+                for (_pj, t), E in cache.items():
+                    if t == key[1]:
+                        cache[key] = E[:N, :N].copy()
+                        return cache[key]
+            cache[key] = pieces[pi].phi(tau)
+        return cache[key]
+
+    for pi, pc in enumerate(pieces):
+        last = pi == len(pieces) - 1
+        first = math.ceil(pc.start / h - 1e-9)
+        stop = n_samples if last else math.ceil(pc.end / h - 1e-9)
+        stop = min(stop, n_samples)
+        pc.first, pc.count = first, max(0, stop - first)
+        za = np.concatenate([z, pc.w0])
+        pc.z_start = za
+        na = za.shape[0]
+        if pc.count > 0:
+            block = out[:na, first:stop]
+            s0 = first * h - pc.start
+            block[:, 0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
+            _doubling(phi(pi, h), block)
+            tail = pc.end - (stop - 1) * h
+            pc.z_end = block[:, -1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[:, -1]
+        else:
+            pc.z_end = pc.phi(pc.length) @ za
+        z = pc.z_end[:N]
+    return out
+
+
+def piece_block(states: Array, pc: Piece) -> Array:
+    """The augmented states of one piece (a view)."""
+    return states[:pc.A.shape[0], pc.first:pc.first + pc.count]
+
+
+def van_loan(A: Array, Q: Array, tau: float) -> Array:
+    """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential."""
+    n = A.shape[0]
+    H = np.zeros((2 * n, 2 * n))
+    H[:n, :n] = -A.T
+    H[:n, n:] = Q
+    H[n:, n:] = A
+    E = sla.expm(H * tau)
+    return np.asarray(E[n:, n:].T @ E[:n, n:])

@@ -1,0 +1,228 @@
+"""Bodies, elements, loads and the assembled linear network."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._pulses import Pulse
+
+GROUND = "ground"
+
+
+def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    if nonnegative and value < 0:
+        raise ValueError(f"{name} must be >= 0, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid lumped mass moving along the impact axis.
+
+    Parameters
+    ----------
+    name : str
+        Stable name used in output channels (``<name>.displacement``).
+    mass : float
+        Mass [kg], > 0.
+    initial_displacement : float, optional
+        Displacement at t = 0 [m], positive rearward (the direction of the force).
+    initial_velocity : float, optional
+        Velocity at t = 0 [m/s], positive rearward.
+    """
+
+    name: str
+    mass: float
+    initial_displacement: float = 0.0
+    initial_velocity: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.name or self.name == GROUND or "." in self.name:
+            raise ValueError(f"body name {self.name!r} is invalid (non-empty, not 'ground', no '.')")
+        object.__setattr__(self, "mass", _finite(f"{self.name}.mass", self.mass, positive=True))
+        object.__setattr__(
+            self, "initial_displacement", _finite(f"{self.name}.initial_displacement", self.initial_displacement)
+        )
+        object.__setattr__(self, "initial_velocity", _finite(f"{self.name}.initial_velocity", self.initial_velocity))
+
+
+@dataclass(frozen=True)
+class Element:
+    """A linear spring in parallel with a linear dashpot.
+
+    The deformation is ``x[front] - x[rear]`` (positive in compression when the front
+    body moves rearward more than the rear one); the force ``k*d + c*d'`` is positive
+    in compression. ``rear`` may be ``"ground"``.
+
+    Parameters
+    ----------
+    name : str
+        Stable name used in output channels (``<name>.force``).
+    front, rear : str
+        Names of the joined bodies; ``rear`` may be ``"ground"``.
+    stiffness : float
+        Spring rate k [N/m], >= 0.
+    damping : float
+        Dashpot coefficient c [N s/m], >= 0.
+    """
+
+    name: str
+    front: str
+    rear: str
+    stiffness: float = 0.0
+    damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.name or "." in self.name:
+            raise ValueError(f"element name {self.name!r} is invalid (non-empty, no '.')")
+        if self.front == self.rear:
+            raise ValueError(f"element {self.name!r} joins {self.front!r} to itself")
+        if self.front == GROUND:
+            raise ValueError(f"element {self.name!r}: ground may only be the rear end")
+        object.__setattr__(self, "stiffness", _finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
+        object.__setattr__(self, "damping", _finite(f"{self.name}.damping", self.damping, nonnegative=True))
+
+
+@dataclass(frozen=True)
+class Load:
+    """An external force pulse acting on one body, positive rearward.
+
+    Parameters
+    ----------
+    body : str
+        Name of the loaded body.
+    pulse : Pulse
+        Force history [N] over time [s].
+    """
+
+    body: str
+    pulse: Pulse
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """A linear lumped-parameter network: ``M x'' + C x' + K x = B u(t)``.
+
+    Parameters
+    ----------
+    bodies : sequence of Body
+    elements : sequence of Element
+    loads : sequence of Load, optional
+
+    Attributes
+    ----------
+    M, C, K : ndarray, shape (n, n)
+        Mass [kg], damping [N s/m] and stiffness [N/m] matrices.
+    B : ndarray, shape (n, n_loads)
+        Load distribution (1 at the loaded body).
+    D : ndarray, shape (n_elements, n)
+        Deformation map: ``deformation = D @ x``.
+
+    Examples
+    --------
+    >>> from solver import Body, Element, LinearModel
+    >>> m = LinearModel([Body("a", 1.0)], [Element("s", "a", "ground", 4.0, 0.0)])
+    >>> float(m.K[0, 0])
+    4.0
+    """
+
+    bodies: Sequence[Body]
+    elements: Sequence[Element]
+    loads: Sequence[Load] = ()
+    M: NDArray[np.float64] = field(init=False, repr=False)
+    C: NDArray[np.float64] = field(init=False, repr=False)
+    K: NDArray[np.float64] = field(init=False, repr=False)
+    B: NDArray[np.float64] = field(init=False, repr=False)
+    D: NDArray[np.float64] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
+        if not bodies:
+            raise ValueError("a model needs at least one body")
+        object.__setattr__(self, "bodies", bodies)
+        object.__setattr__(self, "elements", elements)
+        object.__setattr__(self, "loads", loads)
+        index = {}
+        for i, b in enumerate(bodies):
+            if b.name in index:
+                raise ValueError(f"duplicate body name {b.name!r}")
+            index[b.name] = i
+        names = set()
+        for e in elements:
+            if e.name in names:
+                raise ValueError(f"duplicate element name {e.name!r}")
+            names.add(e.name)
+            for end in (e.front, e.rear):
+                if end != GROUND and end not in index:
+                    raise ValueError(f"element {e.name!r} references unknown body {end!r}")
+        for ld in loads:
+            if ld.body not in index:
+                raise ValueError(f"load references unknown body {ld.body!r}")
+        n, m = len(bodies), len(elements)
+        D = np.zeros((m, n))
+        for j, e in enumerate(elements):
+            D[j, index[e.front]] = 1.0
+            if e.rear != GROUND:
+                D[j, index[e.rear]] = -1.0
+        k = np.array([e.stiffness for e in elements])
+        c = np.array([e.damping for e in elements])
+        B = np.zeros((n, len(loads)))
+        for j, ld in enumerate(loads):
+            B[index[ld.body], j] = 1.0
+        object.__setattr__(self, "M", np.diag([b.mass for b in bodies]))
+        object.__setattr__(self, "K", D.T @ (k[:, None] * D))
+        object.__setattr__(self, "C", D.T @ (c[:, None] * D))
+        object.__setattr__(self, "B", B)
+        object.__setattr__(self, "D", D)
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """Body names in matrix order."""
+        return tuple(b.name for b in self.bodies)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        """Element names in the order of ``D``'s rows."""
+        return tuple(e.name for e in self.elements)
+
+    @property
+    def stiffnesses(self) -> NDArray[np.float64]:
+        """Element spring rates [N/m]."""
+        return np.array([e.stiffness for e in self.elements], dtype=float)
+
+    @property
+    def dampings(self) -> NDArray[np.float64]:
+        """Element dashpot coefficients [N s/m]."""
+        return np.array([e.damping for e in self.elements], dtype=float)
+
+    @property
+    def x0(self) -> NDArray[np.float64]:
+        """Initial displacements [m]."""
+        return np.array([b.initial_displacement for b in self.bodies], dtype=float)
+
+    @property
+    def v0(self) -> NDArray[np.float64]:
+        """Initial velocities [m/s]."""
+        return np.array([b.initial_velocity for b in self.bodies], dtype=float)
+
+    def state_matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """First-order form ``z' = A z + Bz u`` with ``z = [x, v]``."""
+        n = len(self.bodies)
+        minv = 1.0 / np.diag(self.M)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -minv[:, None] * self.K
+        A[n:, n:] = -minv[:, None] * self.C
+        Bz = np.zeros((2 * n, len(self.loads)))
+        Bz[n:, :] = minv[:, None] * self.B
+        return A, Bz

@@ -1,0 +1,439 @@
+"""The public entry point: exact linear response, peaks and energy."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+
+from ._engine import Piece, build_pieces, grid_size, piece_block, propagate, van_loan
+from ._model import LinearModel
+
+Array = NDArray[np.float64]
+
+BODY_QUANTITIES = ("displacement", "velocity", "acceleration")
+ELEMENT_QUANTITIES = ("deformation", "force")
+MAX_SEARCH_SAMPLES = 4_000_000
+PEAK_KEYS = tuple(
+    f"{p}{q}" for q in BODY_QUANTITIES for p in ("max_", "t_max_", "min_", "t_min_")
+)
+
+
+def _output_map(model: LinearModel, A_aug: Array) -> Array:
+    """Rows mapping the augmented state to every channel, in ``channel_names`` order."""
+    n, m = len(model.bodies), len(model.elements)
+    Na = A_aug.shape[0]
+    C = np.zeros((3 * n + 2 * m, Na))
+    C[:n, :n] = np.eye(n)
+    C[n:2 * n, n:2 * n] = np.eye(n)
+    C[2 * n:3 * n] = A_aug[n:2 * n]
+    C[3 * n:3 * n + m, :n] = model.D
+    C[3 * n + m:, :n] = model.stiffnesses[:, None] * model.D
+    C[3 * n + m:, n:2 * n] = model.dampings[:, None] * model.D
+    return C
+
+
+@dataclass(frozen=True)
+class Extremum:
+    """A located extremum: ``value`` at time ``time`` [s]."""
+
+    value: float
+    time: float
+
+
+@dataclass
+class SimulationResult:
+    """Exact response of a linear lumped model on a uniform grid.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n_samples,)
+        Sample times [s]: 0, h, 2h, ...
+    displacement, velocity, acceleration : ndarray, shape (n_bodies, n_samples)
+        Body kinematics [m], [m/s], [m/s^2], positive rearward.
+    deformation, force : ndarray, shape (n_elements, n_samples)
+        Element deformation [m] and force [N], positive in compression.
+    applied_force : ndarray, shape (n_loads, n_samples)
+        External forces [N].
+    body_names, element_names : tuple of str
+        Row labels.
+    status : int
+        0 on success, -1 when the response is not finite.
+    message : str
+        Human-readable status.
+    """
+
+    model: LinearModel
+    t: Array
+    displacement: Array
+    velocity: Array
+    acceleration: Array
+    applied_force: Array
+    status: int
+    message: str
+    pieces: list[Piece] = field(repr=False)
+    states: Array = field(repr=False)
+    method: str = "exact-expm"
+
+    @property
+    def blocks(self) -> list[Array]:
+        return [piece_block(self.states, pc) for pc in self.pieces]
+
+    @cached_property
+    def deformation(self) -> Array:
+        return self.model.D @ self.displacement
+
+    @cached_property
+    def force(self) -> Array:
+        return self.model.stiffnesses[:, None] * self.deformation + self.model.dampings[:, None] * (
+            self.model.D @ self.velocity)
+
+    @property
+    def success(self) -> bool:
+        """True when ``status == 0``."""
+        return self.status == 0
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        return self.model.body_names
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return self.model.element_names
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """Names of every body and element channel, ``<name>.<quantity>``."""
+        names = [f"{b}.{q}" for q in BODY_QUANTITIES for b in self.body_names]
+        names += [f"{e}.{q}" for q in ELEMENT_QUANTITIES for e in self.element_names]
+        return tuple(names)
+
+    @property
+    def channels(self) -> dict[str, Array]:
+        """Every time history by channel name, energy terms included (``energy.<term>``)."""
+        stack = np.vstack([self.displacement, self.velocity, self.acceleration, self.deformation, self.force])
+        out = dict(zip(self.channel_names, stack, strict=True))
+        if self.success:
+            out.update({f"energy.{k}": v for k, v in self.energy.as_channels().items()})
+        return out
+
+    @cached_property
+    def peaks(self) -> Peaks:
+        """Exact extrema of every channel (located between samples), per body and element."""
+        return _peaks(self)
+
+    @cached_property
+    def energy(self) -> EnergyHistory:
+        """Energy bookkeeping on the sample grid, each term computed on its own."""
+        return _energy(self)
+
+
+@dataclass(frozen=True)
+class EnergyHistory:
+    """Energy terms [J] on the sample grid.
+
+    ``residual = kinetic + elastic_total + dissipated_total - initial - external_work``;
+    it is a check (each term is computed independently), ideally zero.
+    """
+
+    kinetic: Array
+    elastic: dict[str, Array]
+    dissipated: dict[str, Array]
+    external_work: Array
+    initial: float
+
+    @property
+    def elastic_total(self) -> Array:
+        return np.sum(list(self.elastic.values()), axis=0) if self.elastic else np.zeros_like(self.kinetic)
+
+    @property
+    def dissipated_total(self) -> Array:
+        return (np.sum(list(self.dissipated.values()), axis=0) if self.dissipated
+                else np.zeros_like(self.kinetic))
+
+    @property
+    def residual(self) -> Array:
+        return self.kinetic + self.elastic_total + self.dissipated_total - self.initial - self.external_work
+
+    def as_channels(self) -> dict[str, Array]:
+        out = {"kinetic": self.kinetic, "elastic": self.elastic_total, "dissipated": self.dissipated_total,
+               "external_work": self.external_work, "residual": self.residual}
+        out.update({f"elastic.{k}": v for k, v in self.elastic.items()})
+        out.update({f"dissipated.{k}": v for k, v in self.dissipated.items()})
+        return out
+
+
+@dataclass(frozen=True)
+class Peaks:
+    """Extrema of every channel and derived metrics.
+
+    Attributes
+    ----------
+    max, min : dict of str to Extremum
+        Per channel (``chassis.displacement``...), the exact supremum / infimum and its time.
+    settling_time : dict of str to float or None
+        Per body: last time [s] the displacement is outside a band of 2 % of its peak
+        magnitude around its final value; None if it is still outside that band in the last
+        5 % of the run (not demonstrably settled).
+    absorbed_energy : dict of str to float
+        Per element: largest elastic plus dissipated energy [J] over the run.
+    dissipated_energy : dict of str to float
+        Per element: energy dissipated by its damper over the run [J].
+    """
+
+    max: dict[str, Extremum]
+    min: dict[str, Extremum]
+    settling_time: dict[str, float | None]
+    absorbed_energy: dict[str, float]
+    dissipated_energy: dict[str, float]
+
+    def body(self, name: str) -> dict[str, float]:
+        """The twelve standard metrics of a body (``max_displacement``, ``t_max_displacement``...)."""
+        out: dict[str, float] = {}
+        for q in BODY_QUANTITIES:
+            hi, lo = self.max[f"{name}.{q}"], self.min[f"{name}.{q}"]
+            out.update({f"max_{q}": hi.value, f"t_max_{q}": hi.time, f"min_{q}": lo.value, f"t_min_{q}": lo.time})
+        return out
+
+
+def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float = 1e-3,
+             *, max_samples: int = 10_000_000) -> SimulationResult:
+    """Exact response of a linear lumped model to its loads and initial conditions.
+
+    Parameters
+    ----------
+    model : LinearModel
+        Bodies, elements and loads.
+    end_time : float
+        Last time of the grid [s], > 0.
+    output_interval : float
+        Grid spacing h [s], 0 < h <= end_time.
+    max_samples : int
+        Refuse grids with more samples than this.
+
+    Returns
+    -------
+    SimulationResult
+        Time histories on ``0, h, ..., end_time``; ``peaks`` and ``energy`` are computed on access.
+
+    Raises
+    ------
+    ValueError
+        On invalid times or a grid larger than ``max_samples``.
+
+    Examples
+    --------
+    >>> from solver import paper_model, simulate
+    >>> r = simulate(paper_model(), 2.0, 1e-3)
+    >>> round(r.peaks.max["chassis.displacement"].value, 5)
+    0.33708
+    """
+    end_time, h = float(end_time), float(output_interval)
+    if not (math.isfinite(end_time) and end_time > 0):
+        raise ValueError(f"end_time must be finite and > 0, got {end_time!r}")
+    if not (math.isfinite(h) and 0 < h <= end_time):
+        raise ValueError(f"output_interval must be finite, > 0 and <= end_time, got {h!r}")
+    n_samples = grid_size(end_time, h)
+    if n_samples > max_samples:
+        raise ValueError(f"grid of {n_samples} samples exceeds max_samples={max_samples}")
+    pieces = build_pieces(model, end_time)
+    z0 = np.concatenate([model.x0, model.v0])
+    states = propagate(pieces, z0, h, n_samples)
+    n = len(model.bodies)
+    acc = np.empty((n, n_samples))
+    U = np.zeros((len(model.loads), n_samples))
+    for pc in pieces:
+        sl = slice(pc.first, pc.first + pc.count)
+        Z = piece_block(states, pc)
+        acc[:, sl] = pc.A[n:2 * n] @ Z
+        if pc.G.size:
+            U[:, sl] = pc.G @ Z[2 * n:]
+    ok = bool(np.isfinite(acc).all())
+    return SimulationResult(
+        model=model, t=np.arange(n_samples, dtype=float) * h,
+        displacement=states[:n], velocity=states[n:2 * n], acceleration=acc, applied_force=U,
+        status=0 if ok else -1,
+        message="exact solution" if ok else "response is not finite",
+        pieces=pieces, states=states,
+    )
+
+
+def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], list[Array]]:
+    """Augmented states per piece on the grid used to bracket extrema, with their times."""
+    h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
+    w = max(float(np.max(np.abs(np.linalg.eigvals(pc.A).imag), initial=0.0)) for pc in res.pieces)
+    r = max(1, math.ceil(w * h / (math.pi / 4)))
+    r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
+    if r == 1:
+        blocks = res.blocks
+        times = [res.t[pc.first:pc.first + pc.count] for pc in res.pieces]
+        return res.pieces, blocks, times
+    hs = h / r
+    n_fine = grid_size(res.t[-1], hs)
+    pieces = build_pieces(res.model, res.pieces[-1].end)
+    z0 = np.concatenate([res.model.x0, res.model.v0])
+    states = propagate(pieces, z0, hs, n_fine)
+    times = [np.arange(pc.first, pc.first + pc.count, dtype=float) * hs for pc in pieces]
+    return pieces, [piece_block(states, pc) for pc in pieces], times
+
+
+def _refine(pc: Piece, C: Array, rows: NDArray[np.intp], z: Array, lo: Array, hi: Array,
+            t0: Array) -> tuple[Array, Array]:
+    """Zero of the channel derivative in each bracket by safeguarded Newton; returns (time, value)."""
+    A = pc.A
+    CA, CAA = C @ A, C @ A @ A
+    z = np.asarray(z)  # (Na, k) states at bracket starts t0
+    tau = 0.5 * (lo + hi)
+    for _ in range(60):
+        mats = sla.expm(A[None] * tau[:, None, None])
+        zz = np.einsum("kij,jk->ik", mats, z)
+        g = np.einsum("ki,ik->k", CA[rows], zz)
+        dg = np.einsum("ki,ik->k", CAA[rows], zz)
+        # for a maximum g decreases through zero: g > 0 means the root lies later
+        lo = np.where(g > 0, tau, lo)
+        hi = np.where(g > 0, hi, tau)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(g == 0, 0.0, g / dg)
+        tol = 1e-13 * np.maximum(1.0, np.abs(t0 + tau))
+        conv = np.abs(step) <= tol
+        newton = tau - step
+        bad = ~conv & (~np.isfinite(newton) | (newton <= lo) | (newton >= hi))
+        tau = np.where(bad, 0.5 * (lo + hi), newton)
+        if np.all(conv | (hi - lo <= tol)):
+            break
+    mats = sla.expm(A[None] * tau[:, None, None])
+    zz = np.einsum("kij,jk->ik", mats, z)
+    return t0 + tau, np.einsum("ki,ik->k", C[rows], zz)
+
+
+def _extrema(res: SimulationResult, sign: float) -> dict[str, Extremum]:
+    names = res.channel_names
+    best_v = np.full(len(names), -np.inf)
+    best_t = np.zeros(len(names))
+    pieces, blocks, times = _search_blocks(res)
+    for pc, Z, tg in zip(pieces, blocks, times, strict=True):
+        assert pc.z_start is not None and pc.z_end is not None
+        C = sign * _output_map(res.model, pc.A)
+        S = np.column_stack([pc.z_start[:, None], Z, pc.z_end[:, None]])
+        ts = np.concatenate([[pc.start], tg, [pc.end]])
+        Y, Yd = C @ S, (C @ pc.A) @ S
+        k = np.argmax(Y, axis=1)
+        vals = Y[np.arange(len(names)), k]
+        upd = vals > best_v
+        best_v = np.where(upd, vals, best_v)
+        best_t = np.where(upd, ts[k], best_t)
+        dt = np.diff(ts)
+        rise = (Yd[:, :-1] > 0) & (Yd[:, 1:] <= 0) & (dt[None, :] > 0)
+        bound = np.maximum(Y[:, :-1], Y[:, 1:]) + dt[None, :] * np.maximum(np.abs(Yd[:, :-1]), np.abs(Yd[:, 1:]))
+        rows, cols = np.nonzero(rise & (bound >= best_v[:, None]))
+        if rows.size == 0:
+            continue
+        lo = np.zeros(rows.size)
+        t_ref, v_ref = _refine(pc, C, rows, S[:, cols], lo, dt[cols], ts[cols])
+        for r, tv, vv in zip(rows, t_ref, v_ref, strict=True):
+            if vv > best_v[r]:
+                best_v[r], best_t[r] = vv, tv
+    return {nm: Extremum(float(sign * v), float(t)) for nm, v, t in zip(names, best_v, best_t, strict=True)}
+
+
+def _settling(t: Array, x: Array) -> float | None:
+    final = x[-1]
+    dev = np.abs(x - final)
+    peak = float(np.max(np.abs(x)))
+    band = 0.02 * peak
+    if peak == 0.0:
+        return 0.0
+    outside = np.nonzero(dev > band)[0]
+    if outside.size == 0:
+        return 0.0
+    i = int(outside[-1])
+    if t[i] >= t[0] + 0.95 * (t[-1] - t[0]):
+        return None
+    # linear interpolation of the last band crossing
+    d0, d1 = dev[i] - band, dev[i + 1] - band
+    return float(t[i] + (t[i + 1] - t[i]) * d0 / (d0 - d1))
+
+
+def _peaks(res: SimulationResult) -> Peaks:
+    if not res.success:
+        raise ValueError("no peaks for a failed simulation")
+    en = res.energy
+    absorbed = {e: float(np.max(en.elastic[e] + en.dissipated[e])) for e in res.element_names}
+    return Peaks(
+        max=_extrema(res, 1.0), min=_extrema(res, -1.0),
+        settling_time={b: _settling(res.t, res.displacement[i]) for i, b in enumerate(res.body_names)},
+        absorbed_energy=absorbed,
+        dissipated_energy={e: float(en.dissipated[e][-1]) for e in res.element_names},
+    )
+
+
+def _interval_integrals(res: SimulationResult, Qs: list[Array], pc: Piece, Z: Array, h: float,
+                        start_state: Array) -> list[tuple[float, Array]]:
+    """For each form Q: integral from piece start to the first sample, and per grid interval."""
+    out = []
+    first_t = pc.first * h
+    s0 = first_t - pc.start
+    for Q in Qs:
+        head = 0.0
+        if s0 > 1e-15:
+            W0 = van_loan(pc.A, Q, s0)
+            head = float(start_state @ W0 @ start_state)
+        per = np.zeros(max(pc.count - 1, 0))
+        if pc.count > 1:
+            W = van_loan(pc.A, Q, h)
+            per = np.einsum("ik,ij,jk->k", Z[:, :-1], W, Z[:, :-1])
+        out.append((head, per))
+    return out
+
+
+def _energy(res: SimulationResult) -> EnergyHistory:
+    model = res.model
+    n = len(model.bodies)
+    h = float(res.t[1] - res.t[0]) if res.t.size > 1 else 0.0
+    masses = np.diag(model.M)
+    k, c = model.stiffnesses, model.dampings
+    kinetic = 0.5 * masses @ res.velocity**2
+    elastic = {e: 0.5 * k[j] * res.deformation[j] ** 2 for j, e in enumerate(model.element_names)}
+    initial = float(0.5 * masses @ model.v0**2 + 0.5 * k @ (model.D @ model.x0) ** 2)
+    forms: list[tuple[str, int]] = [("d", j) for j in range(len(model.elements))]
+    forms += [("w", j) for j in range(len(model.loads))]
+    acc = {f: np.zeros(res.t.size) for f in forms}
+    body_index = {b: i for i, b in enumerate(model.body_names)}
+    carry = dict.fromkeys(forms, 0.0)
+    for pc, Z in zip(res.pieces, res.blocks, strict=True):
+        Na = pc.A.shape[0]
+        Qs = []
+        for kind, j in forms:
+            Q = np.zeros((Na, Na))
+            if kind == "d":
+                g = np.zeros(Na)
+                g[n:2 * n] = model.D[j]
+                Q = c[j] * np.outer(g, g)
+            else:
+                ev = np.zeros(Na)
+                ev[n + body_index[model.loads[j].body]] = 1.0
+                eu = np.zeros(Na)
+                eu[2 * n:] = pc.G[j]
+                Q = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
+            Qs.append(Q)
+        assert pc.z_start is not None and pc.z_end is not None
+        ints = _interval_integrals(res, Qs, pc, Z, h, pc.z_start)
+        for f, Q, (head, per) in zip(forms, Qs, ints, strict=True):
+            if pc.count == 0:
+                carry[f] += float(pc.z_start @ van_loan(pc.A, Q, pc.length) @ pc.z_start)
+                continue
+            base = carry[f] + head
+            acc[f][pc.first:pc.first + pc.count] = base + np.concatenate([[0.0], np.cumsum(per)])
+            tail = pc.end - (pc.first + pc.count - 1) * h
+            zl = Z[:, -1]
+            extra = float(zl @ van_loan(pc.A, Q, tail) @ zl) if tail > 1e-15 else 0.0
+            carry[f] = float(acc[f][pc.first + pc.count - 1]) + extra
+    dissipated = {e: acc[("d", j)] for j, e in enumerate(model.element_names)}
+    work = np.sum([acc[("w", j)] for j in range(len(model.loads))], axis=0) if model.loads \
+        else np.zeros(res.t.size)
+    return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated,
+                         external_work=work, initial=initial)

@@ -1,0 +1,252 @@
+"""Solver invariants and agreement with an independent integrator (hypothesis, deterministic profile)."""
+
+from __future__ import annotations
+
+import math
+
+import mpmath
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_ivp
+
+from solver import (
+    PAPER_PARAMETERS,
+    Body,
+    Element,
+    LinearModel,
+    Load,
+    batch_peaks,
+    make_pulse,
+    paper_model,
+    simulate,
+)
+from solver._batch import _scenario
+
+KINDS = ["half_sine", "haversine", "triangular", "rectangular"]
+
+
+@st.composite
+def models(draw, damped: bool = True):
+    n = draw(st.integers(1, 4))
+    # within the range where an explicit reference integrator stays accurate to ~1e-10
+    logm = st.floats(np.log(0.3), np.log(500.0))
+    bodies = [Body(f"b{i}", float(np.exp(draw(logm))), draw(st.floats(-0.01, 0.01)), draw(st.floats(-2, 2)))
+              for i in range(n)]
+    stiff = st.floats(np.log(1e3), np.log(1e6)).map(lambda v: float(np.exp(v)))
+    damp = st.floats(0.0, 1000.0) if damped else st.just(0.0)
+    elements = []
+    for i in range(n):
+        rear = "ground" if i == 0 else f"b{draw(st.integers(0, i - 1))}"
+        elements.append(Element(f"e{i}", f"b{i}", rear, draw(stiff), draw(damp)))
+    if n > 1 and draw(st.booleans()):
+        elements.append(Element("extra", f"b{n - 1}", "ground", draw(stiff), draw(damp)))
+    loads = []
+    for _j in range(draw(st.integers(1, 2))):
+        kind = draw(st.sampled_from(KINDS))
+        pulse = make_pulse(kind, peak_force=draw(st.floats(1e3, 1e5)), duration=draw(st.floats(0.004, 0.25)))
+        loads.append(Load(f"b{draw(st.integers(0, n - 1))}", pulse))
+    return LinearModel(bodies, elements, loads)
+
+
+def _segment_force(pulse, a: float, b: float):
+    mid = 0.5 * (a + b)
+    for seg in pulse.segments():
+        if seg.start <= mid < seg.end:
+            def force(t, seg=seg):
+                s_ = t - seg.start
+                return sum(tm.a + tm.b * s_ if tm.kind == "poly" else tm.a * math.sin(tm.w * s_)
+                           + tm.b * math.cos(tm.w * s_) for tm in seg.terms)
+            return force
+    return lambda t: 0.0
+
+
+def reference(model: LinearModel, t: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
+    """States from DOP853 (atol 1e-14), integrated piecewise over the pulse segments."""
+    A, Bz = model.state_matrices()
+    pulses = [ld.pulse for ld in model.loads]
+    cuts = sorted({0.0, float(t[-1]), *[float(x) for p in pulses for x in p.breakpoints() if 0 < x < t[-1]]})
+    z = np.concatenate([model.x0, model.v0])
+    out = np.zeros((z.size, t.size))
+    for a, b in zip(cuts[:-1], cuts[1:], strict=False):
+        forces = [_segment_force(p, a, b) for p in pulses]
+
+        def rhs(time, y, forces=forces):
+            return A @ y + Bz @ np.array([f(time) for f in forces])
+
+        mask = (t >= a) & (t < b) if b < t[-1] else (t >= a)
+        te = t[mask]
+        extra = te.size == 0 or te[-1] < b
+        sol = solve_ivp(rhs, (a, b), z, method="DOP853", rtol=rtol, atol=1e-14,
+                        t_eval=np.append(te, b) if extra else te)
+        out[:, mask] = sol.y[:, :-1] if extra else sol.y
+        z = sol.y[:, -1]
+    return out
+
+
+@given(models())
+def test_agrees_with_dop853_on_random_models(model):
+    end = 0.25
+    res = simulate(model, end, 1e-3)
+    ref = reference(model, res.t)
+    # DOP853 itself is only trusted where tightening it changes nothing at the 1e-9 level
+    # (the mpmath test below covers the draws where it is not)
+    ref13 = reference(model, res.t, rtol=1e-13)
+    peaks = np.max(np.abs(ref13), axis=1, keepdims=True) + 1e-12
+    assume(np.max(np.abs(ref - ref13) / peaks) <= 1e-9)
+    n = len(model.bodies)
+    for got, want in ((res.displacement, ref[:n]), (res.velocity, ref[n:])):
+        for g, w in zip(got, want, strict=False):
+            assert np.max(np.abs(g - w)) <= 1e-8 * max(np.max(np.abs(w)), 1e-12)
+
+
+def _mp_exact(model: LinearModel, times: list[float]) -> list[list[float]]:
+    """States at ``times`` from 40-digit matrix exponentials of the augmented system."""
+    mpmath.mp.dps = 40
+    A, Bz = model.state_matrices()
+    N = A.shape[0]
+    pulses = [ld.pulse for ld in model.loads]
+    cuts = sorted({0.0, *[float(x) for p in pulses for x in p.breakpoints()], max(times)})
+    z = mpmath.matrix([*model.x0, *model.v0])
+    states = {}
+    for a, b in zip(cuts[:-1], cuts[1:], strict=False):
+        terms = []
+        for li, p in enumerate(pulses):
+            for seg in p.segments():
+                if seg.start <= a < seg.end:
+                    terms += [(li, tm, a - seg.start) for tm in seg.terms]
+        na = N + 2 * len(terms)
+        Aa = mpmath.zeros(na, na)
+        for i in range(N):
+            for j in range(N):
+                Aa[i, j] = mpmath.mpf(A[i, j])
+        za = mpmath.zeros(na, 1)
+        for i in range(N):
+            za[i] = z[i]
+        for j, (li, tm, d) in enumerate(terms):
+            i0 = N + 2 * j
+            if tm.kind == "poly":
+                Aa[i0 + 1, i0] = 1
+                za[i0], za[i0 + 1] = 1, mpmath.mpf(d)
+            else:
+                Aa[i0, i0 + 1], Aa[i0 + 1, i0] = mpmath.mpf(tm.w), -mpmath.mpf(tm.w)
+                za[i0], za[i0 + 1] = mpmath.sin(tm.w * mpmath.mpf(d)), mpmath.cos(tm.w * mpmath.mpf(d))
+            for i in range(N):
+                Aa[i, i0] += mpmath.mpf(Bz[i, li]) * tm.a
+                Aa[i, i0 + 1] += mpmath.mpf(Bz[i, li]) * tm.b
+        for tt in times:
+            if a <= tt < b or (tt == b == max(times)):
+                states[tt] = mpmath.expm(Aa * (mpmath.mpf(tt) - a)) * za
+        z = mpmath.expm(Aa * (mpmath.mpf(b) - a)) * za
+    return [[float(states[tt][i]) for i in range(N)] for tt in times]
+
+
+@settings(max_examples=12)
+@given(models(), st.lists(st.integers(0, 250), min_size=3, max_size=3))
+def test_matches_40_digit_matrix_exponentials(model, idx):
+    res = simulate(model, 0.25, 1e-3)
+    exact = np.array(_mp_exact(model, [float(res.t[i]) for i in idx])).T
+    n = len(model.bodies)
+    got = np.vstack([res.displacement, res.velocity])[:, idx]
+    scale = np.max(np.abs(np.vstack([res.displacement, res.velocity])), axis=1, keepdims=True) + 1e-12
+    assert np.max(np.abs(got - exact) / scale) <= 1e-11, n
+
+
+@given(models(damped=False))
+def test_energy_is_conserved_without_damping(model):
+    res = simulate(model, 0.4, 1e-3)
+    en = res.energy
+    scale = max(en.initial, float(np.max(np.abs(en.external_work))), 1e-12)
+    assert np.max(np.abs(en.residual)) <= 1e-9 * scale
+    assert np.max(np.abs(en.dissipated_total)) <= 1e-12 * scale
+    end = max(ld.pulse.breakpoints()[-1] for ld in model.loads)
+    after = res.t > end
+    total = en.kinetic + en.elastic_total
+    if after.sum() > 1:
+        assert np.ptp(total[after]) <= 1e-9 * scale
+
+
+@given(models())
+def test_energy_balance_residual_is_tiny_with_damping(model):
+    res = simulate(model, 0.4, 1e-3)
+    en = res.energy
+    scale = max(en.initial, float(np.max(np.abs(en.external_work))), 1e-12)
+    assert np.max(np.abs(en.residual)) <= 1e-9 * scale
+    assert np.all(np.diff(en.dissipated_total) >= -1e-12 * scale)  # dissipation never gives energy back
+
+
+def test_paper_energy_balance():
+    en = simulate(paper_model(), 2.0, 1e-3).energy
+    assert np.max(np.abs(en.residual)) <= 1e-9 * en.external_work.max()
+
+
+@given(models(), st.floats(-3.0, 3.0))
+def test_linearity_in_the_loads(model, factor):
+    base = simulate(model, 0.2, 1e-3)
+    scaled_loads = [Load(ld.body, make_pulse(ld.pulse.kind, peak_force=factor * ld.pulse.peak_force,
+                                             duration=ld.pulse.duration)) for ld in model.loads]
+    zero_ic = [Body(b.name, b.mass) for b in model.bodies]
+    forced = simulate(LinearModel(zero_ic, model.elements, scaled_loads), 0.2, 1e-3)
+    free = simulate(LinearModel(model.bodies, model.elements, []), 0.2, 1e-3)
+    unit = simulate(LinearModel(zero_ic, model.elements, model.loads), 0.2, 1e-3)
+    scale = np.max(np.abs(base.displacement)) + np.max(np.abs(forced.displacement))
+    assert np.max(np.abs(forced.displacement - factor * unit.displacement)) <= 1e-11 * scale
+    assert np.max(np.abs(base.displacement - free.displacement - unit.displacement)) <= 1e-11 * scale
+
+
+def test_superposition_of_two_loads():
+    m = paper_model()
+    p1 = make_pulse("triangular", peak_force=5e4, duration=0.05)
+    p2 = make_pulse("haversine", peak_force=-2e4, duration=0.13)
+    both = LinearModel(m.bodies, m.elements, [Load("bumper_beam", p1), Load("chassis", p2)])
+    one = LinearModel(m.bodies, m.elements, [Load("bumper_beam", p1)])
+    two = LinearModel(m.bodies, m.elements, [Load("chassis", p2)])
+    r, r1, r2 = (simulate(x, 1.0, 1e-3) for x in (both, one, two))
+    assert np.max(np.abs(r.displacement - r1.displacement - r2.displacement)) <= 1e-12 * np.abs(r.displacement).max()
+
+
+def test_left_right_symmetry_and_mirror():
+    r = simulate(paper_model(), 2.0, 1e-3)
+    i, j = r.body_names.index("crash_box_left"), r.body_names.index("crash_box_right")
+    assert np.max(np.abs(r.displacement[i] - r.displacement[j])) <= 1e-12 * np.abs(r.displacement[i]).max()
+    left = dict(k1L=70_000.0, B1L=200.0, k2L=30_000.0, B2L=400.0, M2L=0.5)
+    mirror = {k[:-1] + ("R" if k.endswith("L") else "L"): v for k, v in left.items()}
+    a, b = simulate(paper_model(**left), 1.0, 1e-3), simulate(paper_model(**mirror), 1.0, 1e-3)
+    assert np.max(np.abs(a.displacement[i] - b.displacement[j])) <= 1e-12 * np.abs(a.displacement[i]).max()
+    assert np.max(np.abs(a.displacement[3] - b.displacement[3])) <= 1e-12 * np.abs(a.displacement[3]).max()
+    assert np.max(np.abs(a.displacement[i] - a.displacement[j])) > 1e-3  # x2L and x2R are separate DOFs
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_batch_peaks_match_single_runs(kind):
+    base = paper_model(make_pulse(kind, peak_force=72_000.0, duration=0.2))
+    rng = np.random.default_rng(7)
+    S = 20
+    f = lambda shape: rng.uniform(0.5, 2.0, shape)  # noqa: E731
+    P = {"masses": np.diag(base.M) * f((S, 4)), "stiffness": base.stiffnesses * f((S, 6)),
+         "damping": base.dampings * f((S, 6)), "initial_displacement": np.zeros((S, 4)),
+         "initial_velocity": rng.uniform(-5, 5, (S, 1)) * np.ones((S, 4)),
+         "peak_force": 72_000.0 * f((S, 1)), "duration": 0.2 * f((S, 1))}
+    bp = batch_peaks(base, **{k: (v[:, 0] if k == "duration" else v) for k, v in P.items()})
+    for s in range(S):
+        pk = simulate(_scenario(base, P, s, kind), 2.0, 1e-3).peaks
+        for j, name in enumerate(bp.channels):
+            scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
+            assert abs(bp.max[s, j] - pk.max[name].value) <= 1e-9 * scale, (s, name)
+            assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
+            if abs(pk.max[name].value) > 1e-6 * scale:
+                assert abs(bp.t_max[s, j] - pk.max[name].time) <= 1e-6, (s, name)
+
+
+def test_batch_falls_back_on_defective_models():
+    m = LinearModel([Body("a", 1.0)], [Element("s", "a", "ground", 1e4, 200.0)],  # critically damped
+                    [Load("a", make_pulse("half_sine", peak_force=100.0, duration=0.05))])
+    bp = batch_peaks(m, damping=[[200.0], [150.0]])
+    assert list(bp.method) == ["exact-expm", "modal"]
+    pk = simulate(m, 2.0, 1e-3).peaks
+    assert bp.max[0, 0] == pytest.approx(pk.max["a.displacement"].value, rel=1e-9)
+
+
+def test_paper_parameters_are_table_1():
+    assert PAPER_PARAMETERS["M3"] == 250.0 and PAPER_PARAMETERS["k3L"] == PAPER_PARAMETERS["k3R"] == 1e5
