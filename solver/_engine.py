@@ -33,6 +33,7 @@ class Piece:
     count: int = 0  # number of grid samples in the piece
     z_start: Array | None = None  # augmented state at ``start``
     z_end: Array | None = None  # augmented state at ``end`` (left limit)
+    block: Array | None = None  # augmented states on the piece's grid samples, time-major
 
     @property
     def length(self) -> float:
@@ -59,7 +60,7 @@ def _shift(term: Term, delta: float) -> Term:
 
 def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
     """Split ``[0, end_time]`` at every pulse breakpoint and build each piece's exosystem."""
-    A0, Bz = model.state_matrices()
+    A0, Bz = model.A_state, model.B_state
     N = A0.shape[0]
     cuts = {0.0, float(end_time)}
     seglists = [ld.pulse.segments() for ld in model.loads]
@@ -98,15 +99,16 @@ def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
 
 
 def _doubling(P: Array, out: Array) -> None:
-    """Fill columns ``out[:, k] = P**k @ out[:, 0]`` in O(log k) matrix products."""
-    count = out.shape[1]
+    """Fill rows ``out[k] = P**k @ out[0]`` (time-major, C-contiguous) in O(log k) products."""
+    count = out.shape[0]
+    PT = P.T.copy()
     filled = 1
     while filled < count:
         k = min(filled, count - filled)
-        np.matmul(P, out[:, :k], out=out[:, filled:filled + k])
+        np.dot(out[:k], PT, out=out[filled:filled + k])
         filled += k
         if filled < count:
-            P = P @ P
+            PT = np.dot(PT, PT)
 
 
 def grid_size(end_time: float, h: float) -> int:
@@ -116,16 +118,14 @@ def grid_size(end_time: float, h: float) -> int:
     return n + 1
 
 
-def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> Array:
-    """Augmented states on the grid, shape (N + 2 max(p), n_samples), Fortran order.
+def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
+    """Augmented states of every piece on its share of the grid.
 
-    Piece ``j`` owns columns ``first:first+count`` and rows ``:N+2p_j`` (the rest are zero);
-    fills each piece's ``first``, ``count``, ``z_start`` and ``z_end``.
+    Fills each piece's ``first``, ``count``, ``block`` (time-major, shape (count, N + 2p)),
+    ``z_start`` and ``z_end``.
     """
     N = z0.shape[0]
-    rows = max(pc.A.shape[0] for pc in pieces)
-    out = np.zeros((rows, n_samples), order="F")
-    z = z0.astype(float)
+    z = z0
     cache: dict[tuple[int, float], Array] = {}
 
     def phi(pi: int, tau: float) -> Array:
@@ -133,7 +133,7 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> Array
         if key not in cache:
             if pieces[pi].A.shape[0] == N:
                 # the free system's exponential is the leading block of any augmented one
-                for (_pj, t), E in cache.items():
+                for (_, t), E in cache.items():
                     if t == key[1]:
                         cache[key] = E[:N, :N].copy()
                         return cache[key]
@@ -143,36 +143,40 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> Array
     for pi, pc in enumerate(pieces):
         last = pi == len(pieces) - 1
         first = math.ceil(pc.start / h - 1e-9)
-        stop = n_samples if last else math.ceil(pc.end / h - 1e-9)
-        stop = min(stop, n_samples)
+        stop = n_samples if last else min(math.ceil(pc.end / h - 1e-9), n_samples)
         pc.first, pc.count = first, max(0, stop - first)
         za = np.concatenate([z, pc.w0])
         pc.z_start = za
-        na = za.shape[0]
+        block = np.empty((pc.count, za.shape[0]))
+        pc.block = block
         if pc.count > 0:
-            block = out[:na, first:stop]
             s0 = first * h - pc.start
-            block[:, 0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
+            block[0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
             _doubling(phi(pi, h), block)
             tail = pc.end - (stop - 1) * h
-            pc.z_end = block[:, -1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[:, -1]
+            pc.z_end = block[-1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[-1]
         else:
             pc.z_end = pc.phi(pc.length) @ za
         z = pc.z_end[:N]
-    return out
 
 
-def piece_block(states: Array, pc: Piece) -> Array:
-    """The augmented states of one piece (a view)."""
-    return states[:pc.A.shape[0], pc.first:pc.first + pc.count]
+def piece_block(pc: Piece) -> Array:
+    """The augmented states of one piece, shape (N + 2p, count) (a view)."""
+    assert pc.block is not None
+    return pc.block.T
 
 
 def van_loan(A: Array, Q: Array, tau: float) -> Array:
-    """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential."""
+    """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential.
+
+    ``Q`` may be a stack (m, n, n); the result then has the same shape.
+    """
     n = A.shape[0]
-    H = np.zeros((2 * n, 2 * n))
-    H[:n, :n] = -A.T
-    H[:n, n:] = Q
-    H[n:, n:] = A
+    Qs = Q[None] if Q.ndim == 2 else Q
+    H = np.zeros((Qs.shape[0], 2 * n, 2 * n))
+    H[:, :n, :n] = -A.T
+    H[:, :n, n:] = Qs
+    H[:, n:, n:] = A
     E = sla.expm(H * tau)
-    return np.asarray(E[n:, n:].T @ E[:n, n:])
+    W = np.einsum("mji,mjk->mik", E[:, n:, n:], E[:, :n, n:])
+    return W[0] if Q.ndim == 2 else W

@@ -144,6 +144,8 @@ class LinearModel:
     K: NDArray[np.float64] = field(init=False, repr=False)
     B: NDArray[np.float64] = field(init=False, repr=False)
     D: NDArray[np.float64] = field(init=False, repr=False)
+    A_state: NDArray[np.float64] = field(init=False, repr=False)
+    B_state: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
@@ -184,6 +186,15 @@ class LinearModel:
         object.__setattr__(self, "C", D.T @ (c[:, None] * D))
         object.__setattr__(self, "B", B)
         object.__setattr__(self, "D", D)
+        minv = 1.0 / np.array([b.mass for b in bodies])
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -minv[:, None] * self.K
+        A[n:, n:] = -minv[:, None] * self.C
+        Bz = np.zeros((2 * n, len(loads)))
+        Bz[n:, :] = minv[:, None] * B
+        object.__setattr__(self, "A_state", A)
+        object.__setattr__(self, "B_state", Bz)
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -216,13 +227,5 @@ class LinearModel:
         return np.array([b.initial_velocity for b in self.bodies], dtype=float)
 
     def state_matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """First-order form ``z' = A z + Bz u`` with ``z = [x, v]``."""
-        n = len(self.bodies)
-        minv = 1.0 / np.diag(self.M)
-        A = np.zeros((2 * n, 2 * n))
-        A[:n, n:] = np.eye(n)
-        A[n:, :n] = -minv[:, None] * self.K
-        A[n:, n:] = -minv[:, None] * self.C
-        Bz = np.zeros((2 * n, len(self.loads)))
-        Bz[n:, :] = minv[:, None] * self.B
-        return A, Bz
+        """First-order form ``z' = A z + Bz u`` with ``z = [x, v]`` (copies)."""
+        return self.A_state.copy(), self.B_state.copy()

@@ -18,6 +18,8 @@ Array = NDArray[np.float64]
 BODY_QUANTITIES = ("displacement", "velocity", "acceleration")
 ELEMENT_QUANTITIES = ("deformation", "force")
 MAX_SEARCH_SAMPLES = 4_000_000
+TAYLOR_RADIUS = 2.0  # largest spectral radius x bracket width refined by Taylor series
+TAYLOR_DEGREE = 34
 PEAK_KEYS = tuple(
     f"{p}{q}" for q in BODY_QUANTITIES for p in ("max_", "t_max_", "min_", "t_min_")
 )
@@ -76,12 +78,11 @@ class SimulationResult:
     status: int
     message: str
     pieces: list[Piece] = field(repr=False)
-    states: Array = field(repr=False)
     method: str = "exact-expm"
 
     @property
     def blocks(self) -> list[Array]:
-        return [piece_block(self.states, pc) for pc in self.pieces]
+        return [piece_block(pc) for pc in self.pieces]
 
     @cached_property
     def deformation(self) -> Array:
@@ -242,43 +243,49 @@ def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float =
         raise ValueError(f"grid of {n_samples} samples exceeds max_samples={max_samples}")
     pieces = build_pieces(model, end_time)
     z0 = np.concatenate([model.x0, model.v0])
-    states = propagate(pieces, z0, h, n_samples)
+    propagate(pieces, z0, h, n_samples)
     n = len(model.bodies)
-    acc = np.empty((n, n_samples))
-    U = np.zeros((len(model.loads), n_samples))
+    kin = np.empty((n_samples, 3 * n))
+    u_t = np.zeros((n_samples, len(model.loads)))
     for pc in pieces:
+        blk = pc.block
+        assert blk is not None
         sl = slice(pc.first, pc.first + pc.count)
-        Z = piece_block(states, pc)
-        acc[:, sl] = pc.A[n:2 * n] @ Z
+        kin[sl, :2 * n] = blk[:, :2 * n]
+        kin[sl, 2 * n:] = np.dot(blk, pc.A[n:2 * n].T)
         if pc.G.size:
-            U[:, sl] = pc.G @ Z[2 * n:]
-    ok = bool(np.isfinite(acc).all())
+            u_t[sl] = np.dot(blk[:, 2 * n:], pc.G.T)
+    kin = kin.T
+    acc, U = kin[2 * n:], u_t.T
+    ok = bool(np.isfinite(kin[2 * n:, -1]).all() and np.isfinite(acc).all())
     return SimulationResult(
         model=model, t=np.arange(n_samples, dtype=float) * h,
-        displacement=states[:n], velocity=states[n:2 * n], acceleration=acc, applied_force=U,
+        displacement=kin[:n], velocity=kin[n:2 * n], acceleration=acc, applied_force=U,
         status=0 if ok else -1,
         message="exact solution" if ok else "response is not finite",
-        pieces=pieces, states=states,
+        pieces=pieces,
     )
 
 
-def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], list[Array]]:
-    """Augmented states per piece on the grid used to bracket extrema, with their times."""
+def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], list[Array], list[float]]:
+    """Augmented states per piece on the grid used to bracket extrema, their times and spectral radii."""
     h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
-    w = max(float(np.max(np.abs(np.linalg.eigvals(pc.A).imag), initial=0.0)) for pc in res.pieces)
-    r = max(1, math.ceil(w * h / (math.pi / 4)))
+    eig = [np.linalg.eigvals(pc.A) for pc in res.pieces]
+    w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
+    rho = [float(np.max(np.abs(e), initial=0.0)) for e in eig]
+    # brackets narrow enough to hold one extremum per oscillation and for the Taylor refinement
+    r = max(1, math.ceil(w * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
     if r == 1:
-        blocks = res.blocks
         times = [res.t[pc.first:pc.first + pc.count] for pc in res.pieces]
-        return res.pieces, blocks, times
+        return res.pieces, res.blocks, times, rho
     hs = h / r
     n_fine = grid_size(res.t[-1], hs)
     pieces = build_pieces(res.model, res.pieces[-1].end)
     z0 = np.concatenate([res.model.x0, res.model.v0])
-    states = propagate(pieces, z0, hs, n_fine)
+    propagate(pieces, z0, hs, n_fine)
     times = [np.arange(pc.first, pc.first + pc.count, dtype=float) * hs for pc in pieces]
-    return pieces, [piece_block(states, pc) for pc in pieces], times
+    return pieces, [piece_block(pc) for pc in pieces], times, rho
 
 
 def _refine(pc: Piece, C: Array, rows: NDArray[np.intp], z: Array, lo: Array, hi: Array,
@@ -310,34 +317,95 @@ def _refine(pc: Piece, C: Array, rows: NDArray[np.intp], z: Array, lo: Array, hi
     return t0 + tau, np.einsum("ki,ik->k", C[rows], zz)
 
 
-def _extrema(res: SimulationResult, sign: float) -> dict[str, Extremum]:
+def _refine_taylor(A: Array, C: Array, z: Array, width: Array, t0: Array) -> tuple[Array, Array]:
+    """Extremum of ``C[k] @ z(t0[k] + tau)`` in ``[0, width[k]]`` from the exact Taylor series of the state.
+
+    ``d^j z / dt^j = A^j z``; with ``rho(A) * width <= TAYLOR_RADIUS`` the degree-34 series is exact to
+    far below rounding, so Newton runs on a polynomial.
+    """
+    p = TAYLOR_DEGREE
+    K = np.empty((p + 1,) + z.shape)
+    K[0] = z
+    for j in range(1, p + 1):
+        K[j] = A @ K[j - 1]
+    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, p + 1)]))
+    cy = np.einsum("kn,jnk->kj", C, K) / fact[None, :]  # y(tau) = sum_j cy[:, j] tau^j
+    jj = np.arange(p + 1, dtype=float)
+    cg = cy[:, 1:] * jj[1:]  # y'(tau)
+    cdg = cg[:, 1:] * jj[1:-1]  # y''(tau)
+    lo, hi = np.zeros_like(width), width.copy()
+    g_lo = cg[:, 0]
+    g_hi = np.sum(cg * width[:, None] ** jj[None, :-1], axis=1)
+    with np.errstate(all="ignore"):
+        tau = width * g_lo / (g_lo - g_hi)
+    tau = np.where(np.isfinite(tau), np.clip(tau, 0.0, width), 0.5 * width)
+    for _ in range(60):
+        pw = tau[:, None] ** jj[None, :-1]
+        g = np.sum(cg * pw, axis=1)
+        dg = np.sum(cdg * pw[:, :-1], axis=1)
+        lo = np.where(g > 0, tau, lo)
+        hi = np.where(g > 0, hi, tau)
+        with np.errstate(all="ignore"):
+            step = np.where(g == 0, 0.0, g / dg)
+        conv = np.abs(step) <= 1e-13 * np.maximum(1.0, np.abs(t0 + tau))
+        new = tau - step
+        bad = ~conv & (~np.isfinite(new) | (new <= lo) | (new >= hi))
+        tau = np.where(bad, 0.5 * (lo + hi), new)
+        if np.all(conv | (hi - lo <= 1e-15 * np.maximum(1.0, np.abs(t0)))):
+            break
+    return t0 + tau, np.sum(cy * tau[:, None] ** jj[None, :], axis=1)
+
+
+def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+    """Exact maxima and minima of every channel (suprema/infima, one-sided limits at jumps included)."""
     names = res.channel_names
-    best_v = np.full(len(names), -np.inf)
-    best_t = np.zeros(len(names))
-    pieces, blocks, times = _search_blocks(res)
-    for pc, Z, tg in zip(pieces, blocks, times, strict=True):
+    nch = len(names)
+    best = {1.0: (np.full(nch, -np.inf), np.zeros(nch)), -1.0: (np.full(nch, -np.inf), np.zeros(nch))}
+    pieces, blocks, times, rho = _search_blocks(res)
+    found = []
+    for pi, (pc, Z, tg) in enumerate(zip(pieces, blocks, times, strict=True)):
         assert pc.z_start is not None and pc.z_end is not None
-        C = sign * _output_map(res.model, pc.A)
+        C = _output_map(res.model, pc.A)
         S = np.column_stack([pc.z_start[:, None], Z, pc.z_end[:, None]])
         ts = np.concatenate([[pc.start], tg, [pc.end]])
         Y, Yd = C @ S, (C @ pc.A) @ S
-        k = np.argmax(Y, axis=1)
-        vals = Y[np.arange(len(names)), k]
-        upd = vals > best_v
-        best_v = np.where(upd, vals, best_v)
-        best_t = np.where(upd, ts[k], best_t)
         dt = np.diff(ts)
-        rise = (Yd[:, :-1] > 0) & (Yd[:, 1:] <= 0) & (dt[None, :] > 0)
-        bound = np.maximum(Y[:, :-1], Y[:, 1:]) + dt[None, :] * np.maximum(np.abs(Yd[:, :-1]), np.abs(Yd[:, 1:]))
-        rows, cols = np.nonzero(rise & (bound >= best_v[:, None]))
+        neg = Yd <= 0
+        change = (neg[:, :-1] != neg[:, 1:]) & (dt[None, :] > 0)
+        rows_all, cols_all = np.nonzero(change)
+        falling = ~neg[rows_all, cols_all]
+        for sgn in (1.0, -1.0):
+            bv, bt = best[sgn]
+            k = np.argmax(sgn * Y, axis=1)
+            vals = sgn * Y[np.arange(nch), k]
+            upd = vals > bv
+            bv[upd], bt[upd] = vals[upd], ts[k][upd]
+            pick = falling if sgn > 0 else ~falling
+            rows, cols = rows_all[pick], cols_all[pick]
+            gl, gr = sgn * Yd[rows, cols], sgn * Yd[rows, cols + 1]
+            bound = np.maximum(
+                sgn * Y[rows, cols], sgn * Y[rows, cols + 1]) + dt[cols] * np.maximum(np.abs(gl), np.abs(gr))
+            found.append((pi, sgn, rows, cols, bound, C, S, ts, dt))
+    for pi, sgn, rows, cols, bound, C, S, ts, dt in found:
+        bv, bt = best[sgn]
+        keep = bound >= bv[rows]
+        rows, cols = rows[keep], cols[keep]
         if rows.size == 0:
             continue
-        lo = np.zeros(rows.size)
-        t_ref, v_ref = _refine(pc, C, rows, S[:, cols], lo, dt[cols], ts[cols])
-        for r, tv, vv in zip(rows, t_ref, v_ref, strict=True):
-            if vv > best_v[r]:
-                best_v[r], best_t[r] = vv, tv
-    return {nm: Extremum(float(sign * v), float(t)) for nm, v, t in zip(names, best_v, best_t, strict=True)}
+        pc = pieces[pi]
+        if rho[pi] * float(np.max(dt[cols])) <= TAYLOR_RADIUS:
+            t_ref, v_ref = _refine_taylor(pc.A, sgn * C[rows], S[:, cols], dt[cols], ts[cols])
+        else:
+            t_ref, v_ref = _refine(pc, sgn * C, rows, S[:, cols], np.zeros(rows.size), dt[cols], ts[cols])
+        order = np.argsort(v_ref, kind="stable")
+        rows, t_ref, v_ref = rows[order], t_ref[order], v_ref[order]
+        better = v_ref > bv[rows]
+        bv[rows[better]], bt[rows[better]] = v_ref[better], t_ref[better]
+    out = []
+    for sgn in (1.0, -1.0):
+        bv, bt = best[sgn]
+        out.append({nm: Extremum(float(sgn * v), float(t)) for nm, v, t in zip(names, bv, bt, strict=True)})
+    return out[0], out[1]
 
 
 def _settling(t: Array, x: Array) -> float | None:
@@ -363,31 +431,13 @@ def _peaks(res: SimulationResult) -> Peaks:
         raise ValueError("no peaks for a failed simulation")
     en = res.energy
     absorbed = {e: float(np.max(en.elastic[e] + en.dissipated[e])) for e in res.element_names}
+    hi, lo = _extrema(res)
     return Peaks(
-        max=_extrema(res, 1.0), min=_extrema(res, -1.0),
+        max=hi, min=lo,
         settling_time={b: _settling(res.t, res.displacement[i]) for i, b in enumerate(res.body_names)},
         absorbed_energy=absorbed,
         dissipated_energy={e: float(en.dissipated[e][-1]) for e in res.element_names},
     )
-
-
-def _interval_integrals(res: SimulationResult, Qs: list[Array], pc: Piece, Z: Array, h: float,
-                        start_state: Array) -> list[tuple[float, Array]]:
-    """For each form Q: integral from piece start to the first sample, and per grid interval."""
-    out = []
-    first_t = pc.first * h
-    s0 = first_t - pc.start
-    for Q in Qs:
-        head = 0.0
-        if s0 > 1e-15:
-            W0 = van_loan(pc.A, Q, s0)
-            head = float(start_state @ W0 @ start_state)
-        per = np.zeros(max(pc.count - 1, 0))
-        if pc.count > 1:
-            W = van_loan(pc.A, Q, h)
-            per = np.einsum("ik,ij,jk->k", Z[:, :-1], W, Z[:, :-1])
-        out.append((head, per))
-    return out
 
 
 def _energy(res: SimulationResult) -> EnergyHistory:
@@ -399,41 +449,42 @@ def _energy(res: SimulationResult) -> EnergyHistory:
     kinetic = 0.5 * masses @ res.velocity**2
     elastic = {e: 0.5 * k[j] * res.deformation[j] ** 2 for j, e in enumerate(model.element_names)}
     initial = float(0.5 * masses @ model.v0**2 + 0.5 * k @ (model.D @ model.x0) ** 2)
-    forms: list[tuple[str, int]] = [("d", j) for j in range(len(model.elements))]
-    forms += [("w", j) for j in range(len(model.loads))]
-    acc = {f: np.zeros(res.t.size) for f in forms}
+    n_el, n_ld = len(model.elements), len(model.loads)
     body_index = {b: i for i, b in enumerate(model.body_names)}
-    carry = dict.fromkeys(forms, 0.0)
+    # cumulative integrals of quadratic forms of the augmented state: damper powers, then load powers
+    acc = np.zeros((n_el + n_ld, res.t.size))
+    carry = np.zeros(n_el + n_ld)
     for pc, Z in zip(res.pieces, res.blocks, strict=True):
+        assert pc.z_start is not None
         Na = pc.A.shape[0]
-        Qs = []
-        for kind, j in forms:
-            Q = np.zeros((Na, Na))
-            if kind == "d":
-                g = np.zeros(Na)
-                g[n:2 * n] = model.D[j]
-                Q = c[j] * np.outer(g, g)
-            else:
-                ev = np.zeros(Na)
-                ev[n + body_index[model.loads[j].body]] = 1.0
-                eu = np.zeros(Na)
-                eu[2 * n:] = pc.G[j]
-                Q = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
-            Qs.append(Q)
-        assert pc.z_start is not None and pc.z_end is not None
-        ints = _interval_integrals(res, Qs, pc, Z, h, pc.z_start)
-        for f, Q, (head, per) in zip(forms, Qs, ints, strict=True):
-            if pc.count == 0:
-                carry[f] += float(pc.z_start @ van_loan(pc.A, Q, pc.length) @ pc.z_start)
-                continue
-            base = carry[f] + head
-            acc[f][pc.first:pc.first + pc.count] = base + np.concatenate([[0.0], np.cumsum(per)])
-            tail = pc.end - (pc.first + pc.count - 1) * h
-            zl = Z[:, -1]
-            extra = float(zl @ van_loan(pc.A, Q, tail) @ zl) if tail > 1e-15 else 0.0
-            carry[f] = float(acc[f][pc.first + pc.count - 1]) + extra
-    dissipated = {e: acc[("d", j)] for j, e in enumerate(model.element_names)}
-    work = np.sum([acc[("w", j)] for j in range(len(model.loads))], axis=0) if model.loads \
-        else np.zeros(res.t.size)
+        Q = np.zeros((n_el + n_ld, Na, Na))
+        for j in range(n_el):
+            g = np.zeros(Na)
+            g[n:2 * n] = model.D[j]
+            Q[j] = c[j] * np.outer(g, g)
+        for j, ld in enumerate(model.loads):
+            ev = np.zeros(Na)
+            ev[n + body_index[ld.body]] = 1.0
+            eu = np.zeros(Na)
+            eu[2 * n:] = pc.G[j]
+            Q[n_el + j] = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
+        if pc.count == 0:
+            carry += np.einsum("i,mij,j->m", pc.z_start, van_loan(pc.A, Q, pc.length), pc.z_start)
+            continue
+        s0 = pc.first * h - pc.start
+        head = (np.einsum("i,mij,j->m", pc.z_start, van_loan(pc.A, Q, s0), pc.z_start) if s0 > 1e-15
+                else np.zeros(len(Q)))
+        base = carry + head
+        seg = acc[:, pc.first:pc.first + pc.count]
+        seg[:, 0] = base
+        if pc.count > 1:
+            per = np.einsum("ik,mij,jk->mk", Z[:, :-1], van_loan(pc.A, Q, h), Z[:, :-1])
+            seg[:, 1:] = base[:, None] + np.cumsum(per, axis=1)
+        tail = pc.end - (pc.first + pc.count - 1) * h
+        zl = Z[:, -1]
+        carry = seg[:, -1] + (np.einsum("i,mij,j->m", zl, van_loan(pc.A, Q, tail), zl) if tail > 1e-15
+                              else 0.0)
+    dissipated = {e: acc[j] for j, e in enumerate(model.element_names)}
+    work = acc[n_el:].sum(axis=0) if n_ld else np.zeros(res.t.size)
     return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated,
                          external_work=work, initial=initial)
