@@ -120,7 +120,8 @@ def main() -> None:
     err_rk45, err_odeint = worst_rel(rk45(), mine), worst_rel(lsoda(), mine)
     idx = [1, 37, 150, 199, 200, 201, 333, 777, 1500, 2000]
     ref = mp_reference(model, idx, t)
-    ref_full = np.vstack([ref, A[n:] @ ref + np.outer(b[n:], np.where(t[idx] < T, F * np.sin(math.pi * t[idx] / T), 0))])
+    u_idx = np.where(t[idx] < T, F * np.sin(math.pi * t[idx] / T), 0.0)
+    ref_full = np.vstack([ref, A[n:] @ ref + np.outer(b[n:], u_idx)])
     scale = np.max(np.abs(mine), axis=1)
     err_ours = float(np.max(np.max(np.abs(mine[:, idx] - ref_full), axis=1) / scale))
 

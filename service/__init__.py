@@ -1,0 +1,1 @@
+"""crashlpm HTTP service: scenario API, worker pool and durable result store."""

@@ -1,0 +1,113 @@
+"""Simulation routes: thin wrappers over ``service.service``."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
+from fastapi.responses import JSONResponse, PlainTextResponse
+
+from .. import repository as repo
+from .. import service as svc
+from ..deps import JobsDep, SessionDep, SettingsDep
+from ..errors import InvalidScenario
+from ..models import JobState
+from ..schemas import PAPER_EXAMPLE, Problem, Scenario, SimulationList, SimulationResource, TimeSeries
+
+router = APIRouter(prefix="/v1/simulations", tags=["simulations"])
+SimulationID = Annotated[str, Path(description="Simulation id (UUID)", max_length=64)]
+PROBLEMS: dict[int | str, dict[str, Any]] = {
+    code: {"model": Problem, "content": {"application/problem+json": {}}} for code in (404, 409, 413, 422, 503)}
+
+
+def _resource_response(sim_res: dict[str, Any], status: int) -> JSONResponse:
+    model = SimulationResource.model_validate(sim_res)
+    headers = {"Location": f"/v1/simulations/{model.id}"}
+    if not model.done:
+        headers["Retry-After"] = "1"
+    return JSONResponse(model.model_dump(mode="json"), status_code=status, headers=headers)
+
+
+@router.post("", status_code=202, response_model=SimulationResource, responses={
+    201: {"model": SimulationResource, "description": "Finished within the wait (with ?wait=true)"},
+    202: {"model": SimulationResource, "description": "Accepted; poll the Location"}, **PROBLEMS})
+def create_simulation(
+    session: SessionDep, settings: SettingsDep, jobs: JobsDep,
+    scenario: Annotated[Scenario | None, Body(openapi_examples={"paper": {"summary": "The paper's baseline",
+                                                                          "value": PAPER_EXAMPLE}})] = None,
+    wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
+    idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
+) -> JSONResponse:
+    """Accept a scenario and run it in the worker pool."""
+    sim, dispatch = svc.create_simulation(session=session, settings=settings, scenario=scenario or Scenario(),
+                                          idempotency_key=idempotency_key)
+    session.commit()  # the job row is durable before it is dispatched
+    if dispatch:
+        jobs.submit(sim.id)
+    if wait and sim.state not in (JobState.succeeded, JobState.failed):
+        jobs.wait(sim.id, settings.wait_timeout)
+        session.expire_all()
+        sim = svc.get_simulation(session=session, sim_id=sim.id)
+    done = sim.state in (JobState.succeeded, JobState.failed)
+    return _resource_response(svc.to_resource(sim), 201 if (wait and done) else 202)
+
+
+@router.get("", response_model=SimulationList, responses=PROBLEMS)
+def list_simulations(
+    request: Request, session: SessionDep, settings: SettingsDep,
+    page_size: Annotated[int, Query(description="Results per page (0 = default, capped)")] = 0,
+    page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
+    state: Annotated[Literal["queued", "running", "succeeded", "failed"] | None, Query()] = None,
+    name: Annotated[str | None, Query(max_length=200)] = None,
+    created_after: Annotated[datetime | None, Query(description="Inclusive lower bound on created_at")] = None,
+    created_before: Annotated[datetime | None, Query(description="Exclusive upper bound on created_at")] = None,
+) -> SimulationList:
+    """Newest first; metric bounds as ``<body>.<metric>_lt|le|gt|ge=<value>`` (e.g. chassis.max_displacement_lt=0.3)."""
+    if page_size < 0:
+        raise InvalidScenario("page_size must be >= 0", errors=[
+            {"source": "query", "pointer": "/page_size", "field": "page_size", "detail": "must be >= 0",
+             "code": "greater_than_equal"}])
+    size = min(page_size or settings.default_page_size, settings.max_page_size)
+    bounds = svc.metric_bounds(dict(request.query_params))
+    filters = repr((state, name, created_after and created_after.isoformat(),
+                    created_before and created_before.isoformat(), sorted(bounds)))
+    cursor = svc.decode_token(page_token, filters, settings.page_token_secret) if page_token else None
+    rows = repo.list_simulations(session=session, state=JobState(state) if state else None, name=name,
+                                 created_after=created_after, created_before=created_before, metric_bounds=bounds,
+                                 cursor=cursor, limit=size + 1)
+    nxt = svc.encode_token(rows[size - 1], filters, settings.page_token_secret) if len(rows) > size else ""
+    return SimulationList(simulations=[SimulationResource.model_validate(svc.to_resource(r)) for r in rows[:size]],
+                          next_page_token=nxt)
+
+
+@router.get("/{sim_id}", response_model=SimulationResource, responses=PROBLEMS)
+def get_simulation(sim_id: SimulationID, session: SessionDep) -> SimulationResource:
+    """One simulation with its state and, when succeeded, its metrics."""
+    return SimulationResource.model_validate(svc.to_resource(svc.get_simulation(session=session, sim_id=sim_id)))
+
+
+@router.get("/{sim_id}/timeseries", response_model=TimeSeries, responses={
+    200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with a header row time,<channel>,..."},
+    **PROBLEMS})
+def get_timeseries(
+    sim_id: SimulationID, session: SessionDep,
+    channels: Annotated[str | None, Query(description="Comma-separated channel names")] = None,
+    format: Annotated[Literal["json", "csv"] | None, Query(description="Response format")] = None,
+    accept: Annotated[str | None, Header()] = None,
+) -> Response:
+    """Time histories of a succeeded run, as JSON or CSV."""
+    sim = svc.get_simulation(session=session, sim_id=sim_id)
+    wanted = [c.strip() for c in channels.split(",") if c.strip()] if channels else None
+    t, data = svc.timeseries(session=session, sim=sim, channels=wanted)
+    as_csv = format == "csv" or (format is None and accept is not None and "text/csv" in accept)
+    if as_csv:
+        return PlainTextResponse(svc.to_csv(t, data), media_type="text/csv")
+    return JSONResponse({"time": t.tolist(), "channels": {k: v.tolist() for k, v in data.items()}})
+
+
+@router.delete("/{sim_id}", status_code=204, responses=PROBLEMS)
+def delete_simulation(sim_id: SimulationID, session: SessionDep) -> Response:
+    """Remove a run and its data."""
+    repo.delete_simulation(session=session, sim=svc.get_simulation(session=session, sim_id=sim_id))
+    return Response(status_code=204)

@@ -1,0 +1,58 @@
+"""Service settings: one class, read from ``CRASHLPM_*`` environment variables."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Literal
+
+from pydantic import Field, field_validator, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+DEFAULT_SECRET = "development-only-page-token-secret"
+
+
+class Settings(BaseSettings):
+    """Runtime configuration; every field is ``CRASHLPM_<NAME>`` in the environment."""
+
+    model_config = SettingsConfigDict(env_prefix="CRASHLPM_", env_file=".env", extra="ignore")
+
+    environment: Literal["development", "test", "production"] = "development"
+    database_url: str = Field("sqlite:///./var/crashlpm.db", description="SQLAlchemy URL (SQLite file or Postgres)")
+    workers: int = Field(2, ge=1, le=64, description="Solver worker processes")
+    job_timeout: float = Field(30.0, gt=0, description="Per-job time limit [s]")
+    job_attempts: int = Field(2, ge=1, le=5, description="Attempts per job when a worker dies")
+    wait_timeout: float = Field(10.0, gt=0, le=60, description="Longest wait of POST ?wait=true [s]")
+    max_samples: int = Field(200_000, ge=10, description="Largest output grid per run")
+    max_tabulated_points: int = Field(100_000, ge=2, description="Largest tabulated pulse")
+    max_body_bytes: int = Field(2_000_000, ge=1024, description="Largest request body [bytes]")
+    default_page_size: int = Field(20, ge=1)
+    max_page_size: int = Field(100, ge=1)
+    page_token_secret: str = DEFAULT_SECRET
+    reuse_results: bool = Field(True, description="Identical scenarios reuse a stored result")
+
+    @field_validator("database_url")
+    @classmethod
+    def _normalise_url(cls, v: str) -> str:
+        if v.startswith("postgres://"):
+            v = "postgresql://" + v[len("postgres://"):]
+        if v.startswith("postgresql://"):
+            v = "postgresql+psycopg://" + v[len("postgresql://"):]
+        if not (v.startswith("sqlite") or v.startswith("postgresql+psycopg://")):
+            raise ValueError("database_url must be a sqlite:/// or postgresql:// URL")
+        return v
+
+    @model_validator(mode="after")
+    def _secret_outside_development(self) -> Settings:
+        if self.environment == "production" and self.page_token_secret == DEFAULT_SECRET:
+            raise ValueError("set CRASHLPM_PAGE_TOKEN_SECRET in production")
+        return self
+
+    @property
+    def is_sqlite(self) -> bool:
+        return self.database_url.startswith("sqlite")
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process-wide settings."""
+    return Settings()

@@ -1,0 +1,223 @@
+"""Dispatch of simulation jobs to a process pool, with time limits, retries and restart recovery."""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import signal
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy.orm import Session, sessionmaker
+
+from . import repository as repo
+from .db import session_scope
+from .errors import TYPE_BASE
+from .simulation import run_scenario, warm_up
+
+log = logging.getLogger(__name__)
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+def _init_worker() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warm_up()
+
+
+def process_pool(workers: int) -> Executor:
+    """The default pool: forkserver processes with single-threaded BLAS, warmed up."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    ctx = multiprocessing.get_context("forkserver")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
+
+
+class JobManager:
+    """Runs at most ``workers`` jobs at once; the database row stays the source of truth."""
+
+    def __init__(self, sessions: sessionmaker[Session], *, workers: int, timeout: float, attempts: int,
+                 executor_factory: Callable[[int], Executor] = process_pool) -> None:
+        self.sessions = sessions
+        self.workers, self.timeout, self.attempts = workers, timeout, attempts
+        self._factory = executor_factory
+        self._executor: Executor | None = None
+        self._lock = threading.RLock()
+        self._pending: deque[str] = deque()
+        self._running: dict[str, tuple[Future[Any], float, Executor]] = {}
+        self._timed_out: set[str] = set()
+        self._events: dict[str, threading.Event] = {}
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="crashlpm-writer")
+        self._stop = threading.Event()
+        self._watchdog = threading.Thread(target=self._watch, name="crashlpm-watchdog", daemon=True)
+        self.rebuilds = 0
+
+    # lifecycle -----------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Create the pool, start the watchdog and re-dispatch jobs a dead process left unfinished."""
+        self._executor = self._factory(self.workers)
+        self._watchdog.start()
+        with session_scope(self.sessions) as s:
+            ids = repo.unfinished_ids(session=s)
+        for sim_id in ids:
+            self.submit(sim_id)
+        if ids:
+            log.info("recovered %d unfinished jobs", len(ids))
+
+    def shutdown(self) -> None:
+        """Stop dispatching; unfinished jobs stay queued/running in the database for the next start."""
+        self._stop.set()
+        with self._lock:
+            ex, self._executor = self._executor, None
+            self._pending.clear()
+        if ex is not None:
+            _kill_workers(ex)
+            ex.shutdown(wait=False, cancel_futures=True)
+        self._writer.shutdown(wait=True)
+
+    def alive(self) -> bool:
+        """Whether the pool can take work."""
+        with self._lock:
+            ex = self._executor
+        if ex is None or self._stop.is_set():
+            return False
+        procs = getattr(ex, "_processes", None)
+        if getattr(ex, "_broken", False):
+            return False
+        return procs is None or all(p.is_alive() for p in procs.values())
+
+    # dispatch ------------------------------------------------------------------------------------
+    def submit(self, sim_id: str) -> None:
+        """Queue a committed job row for execution."""
+        with self._lock:
+            self._events.setdefault(sim_id, threading.Event())
+            self._pending.append(sim_id)
+        self._pump()
+
+    def wait(self, sim_id: str, timeout: float) -> bool:
+        """Block until the job is terminal or ``timeout`` seconds pass."""
+        with self._lock:
+            ev = self._events.get(sim_id)
+        return True if ev is None else ev.wait(timeout)
+
+    def _pump(self) -> None:
+        while True:
+            with self._lock:
+                if self._stop.is_set() or self._executor is None or not self._pending:
+                    return
+                if len(self._running) >= self.workers:
+                    return
+                sim_id = self._pending.popleft()
+                ex = self._executor
+            with session_scope(self.sessions) as s:
+                sim = repo.claim(session=s, sim_id=sim_id, now=utcnow())
+                scenario = dict(sim.scenario) if sim is not None else None
+            if scenario is None:
+                self._done(sim_id)
+                continue
+            try:
+                fut = ex.submit(run_scenario, scenario)
+            except (BrokenProcessPool, RuntimeError):
+                self._rebuild(ex)
+                with self._lock:
+                    self._pending.appendleft(sim_id)
+                continue
+            with self._lock:
+                self._running[sim_id] = (fut, time.monotonic(), ex)
+            fut.add_done_callback(self._on_done(sim_id))
+
+    def _on_done(self, sim_id: str) -> Callable[[Future[Any]], None]:
+        def callback(fut: Future[Any]) -> None:
+            self._writer.submit(self._finish, sim_id, fut)
+        return callback
+
+    def _finish(self, sim_id: str, fut: Future[Any]) -> None:
+        with self._lock:
+            _, _, ex = self._running.pop(sim_id, (None, 0.0, None))
+            timed_out = sim_id in self._timed_out
+            self._timed_out.discard(sim_id)
+        now = utcnow()
+        retry = False
+        try:
+            if timed_out:
+                raise TimeoutError
+            payload = fut.result()
+            with session_scope(self.sessions) as s:
+                if payload["ok"]:
+                    repo.save_result(session=s, sim_id=sim_id, payload=payload, now=now)
+                else:
+                    repo.mark_failed(session=s, sim_id=sim_id, problem=payload["problem"], now=now,
+                                     pid=payload.get("pid"))
+        except TimeoutError:
+            self._fail(sim_id, "job-timeout", "Job timed out", f"the job exceeded its {self.timeout:g} s limit")
+        except BrokenProcessPool:
+            if ex is not None:
+                self._rebuild(ex)
+            with session_scope(self.sessions) as s:
+                sim = repo.get_simulation(session=s, sim_id=sim_id)
+                attempts = sim.attempts if sim is not None else self.attempts
+            if sim is not None and attempts < self.attempts:
+                with session_scope(self.sessions) as s:
+                    repo.requeue(session=s, sim_id=sim_id, now=now, message="worker died; retrying")
+                retry = True
+            elif sim is not None:
+                self._fail(sim_id, "worker-crashed", "Worker crashed",
+                           f"the worker process died {attempts} times while running this job")
+        except Exception as exc:  # a bug in the worker code: fail the job, keep the service up
+            log.exception("job %s failed", sim_id)
+            self._fail(sim_id, "internal", "Internal error", f"{type(exc).__name__}: {exc}")
+        if retry:
+            with self._lock:
+                self._pending.appendleft(sim_id)
+        else:
+            self._done(sim_id)
+        self._pump()
+
+    def _fail(self, sim_id: str, kind: str, title: str, detail: str) -> None:
+        problem = {"type": TYPE_BASE + kind, "title": title, "status": 500, "detail": detail}
+        with session_scope(self.sessions) as s:
+            repo.mark_failed(session=s, sim_id=sim_id, problem=problem, now=utcnow())
+
+    def _done(self, sim_id: str) -> None:
+        with self._lock:
+            ev = self._events.pop(sim_id, None)
+        if ev is not None:
+            ev.set()
+
+    def _rebuild(self, broken: Executor) -> None:
+        with self._lock:
+            if self._executor is not broken or self._stop.is_set():
+                return
+            self._executor = self._factory(self.workers)
+            self.rebuilds += 1
+        log.warning("worker pool rebuilt (%d)", self.rebuilds)
+        broken.shutdown(wait=False, cancel_futures=True)
+
+    def _watch(self) -> None:
+        while not self._stop.wait(0.1):
+            now = time.monotonic()
+            with self._lock:
+                late = [(i, ex) for i, (f, t0, ex) in self._running.items()
+                        if now - t0 > self.timeout and not f.done() and i not in self._timed_out]
+                for i, _ in late:
+                    self._timed_out.add(i)
+            for _, ex in late:
+                # a pool cannot cancel a running call: kill its workers; the other jobs are retried
+                _kill_workers(ex)
+
+
+def _kill_workers(ex: Executor) -> None:
+    for p in list(getattr(ex, "_processes", {}).values()):
+        try:
+            os.kill(p.pid, signal.SIGKILL)
+        except (ProcessLookupError, TypeError):
+            pass

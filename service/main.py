@@ -1,0 +1,99 @@
+"""Application factory and lifespan."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator, Callable
+from concurrent.futures import Executor
+from contextlib import asynccontextmanager
+from typing import Any
+
+from fastapi import FastAPI
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from .api import misc, simulations
+from .config import Settings, get_settings
+from .db import make_engine, make_sessionmaker
+from .errors import PayloadTooLarge, add_exception_handlers, problem_response
+from .jobs import JobManager, process_pool
+
+log = logging.getLogger(__name__)
+
+
+class BodyLimit:
+    """Refuse request bodies over ``limit`` bytes with a 413 problem (declared or streamed)."""
+
+    def __init__(self, app: ASGIApp, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        declared = dict(scope.get("headers") or {}).get(b"content-length")
+        too_big = PayloadTooLarge(f"request body exceeds {self.limit} bytes").to_problem(scope.get("path"))
+        if declared is not None and declared.isdigit() and int(declared) > self.limit:
+            await problem_response(too_big)(scope, receive, send)
+            return
+        seen = 0
+
+        async def limited() -> Message:
+            nonlocal seen
+            msg = await receive()
+            if msg["type"] == "http.request":
+                seen += len(msg.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge
+            return msg
+
+        try:
+            await self.app(scope, limited, send)
+        except _TooLarge:
+            await problem_response(too_big)(scope, receive, send)
+
+
+class _TooLarge(Exception):
+    pass
+
+
+def create_app(settings: Settings | None = None, *,
+               executor_factory: Callable[[int], Executor] | None = None) -> FastAPI:
+    """Build the ASGI app; the engine, sessions and worker pool are created in the lifespan."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        engine = make_engine(settings.database_url)
+        sessions = make_sessionmaker(engine)
+        jobs = JobManager(sessions, workers=settings.workers, timeout=settings.job_timeout,
+                          attempts=settings.job_attempts, executor_factory=executor_factory or process_pool)
+        app.state.settings, app.state.engine, app.state.sessions, app.state.jobs = settings, engine, sessions, jobs
+        jobs.start()
+        try:
+            yield
+        finally:
+            jobs.shutdown()
+            engine.dispose()
+
+    app = FastAPI(
+        title="crashlpm",
+        version="0.1.0",
+        summary="Exact lumped-parameter vehicle crash simulations over HTTP",
+        description="Post a crash scenario (SI units), get time histories, peak and energy metrics. The solver is "
+                    "exact for linear lumped models; see docs/model.md for the model and the paper's typos.",
+        lifespan=lifespan,
+    )
+    add_exception_handlers(app)
+    app.include_router(simulations.router)
+    app.include_router(misc.router)
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    return app
+
+
+def __getattr__(name: str) -> Any:
+    # ``service.main:app`` is built on first access, not at import time
+    if name == "app":
+        app = create_app()
+        globals()["app"] = app
+        return app
+    raise AttributeError(name)

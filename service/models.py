@@ -1,0 +1,77 @@
+"""Tables: the simulation job row, its metrics and its compressed time histories."""
+
+from __future__ import annotations
+
+import enum
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import JSON, DateTime, Enum, Float, ForeignKey, Index, Integer, LargeBinary, String
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from .db import Base
+
+
+class JobState(enum.StrEnum):
+    """Lifecycle of a simulation."""
+
+    queued = "queued"
+    running = "running"
+    succeeded = "succeeded"
+    failed = "failed"
+
+
+TERMINAL = (JobState.succeeded, JobState.failed)
+
+
+class Simulation(Base):
+    """One accepted scenario: the source of truth for its job state."""
+
+    __tablename__ = "simulations"
+
+    id: Mapped[str] = mapped_column(String(36), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), index=True)
+    state: Mapped[JobState] = mapped_column(Enum(JobState, name="job_state", native_enum=False, length=16),
+                                            index=True)
+    scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
+    request_hash: Mapped[str] = mapped_column(String(64), index=True)
+    idempotency_key: Mapped[str | None] = mapped_column(String(200), unique=True)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    message: Mapped[str | None] = mapped_column(String(500))
+    error: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    metrics: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    worker_pid: Mapped[int | None] = mapped_column(Integer)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), index=True)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+    metric_rows: Mapped[list[Metric]] = relationship(cascade="all, delete-orphan", passive_deletes=True)
+    history: Mapped[TimeHistory | None] = relationship(cascade="all, delete-orphan", passive_deletes=True)
+
+    __table_args__ = (Index("ix_simulations_created_at_id", "created_at", "id"),)
+
+
+class Metric(Base):
+    """One named scalar of a finished run (``chassis.max_displacement``...), filterable in SQL."""
+
+    __tablename__ = "simulation_metrics"
+
+    simulation_id: Mapped[str] = mapped_column(ForeignKey("simulations.id", ondelete="CASCADE"), primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), primary_key=True)
+    value: Mapped[float] = mapped_column(Float)
+
+    __table_args__ = (Index("ix_simulation_metrics_name_value", "name", "value"),)
+
+
+class TimeHistory(Base):
+    """All channels of a run as one compressed little-endian float64 matrix (channels x samples)."""
+
+    __tablename__ = "time_histories"
+
+    simulation_id: Mapped[str] = mapped_column(ForeignKey("simulations.id", ondelete="CASCADE"), primary_key=True)
+    n_samples: Mapped[int] = mapped_column(Integer)
+    output_interval: Mapped[float] = mapped_column(Float)
+    channels: Mapped[list[str]] = mapped_column(JSON)
+    codec: Mapped[str] = mapped_column(String(32))
+    data: Mapped[bytes] = mapped_column(LargeBinary)

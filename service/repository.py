@@ -1,0 +1,141 @@
+"""All database queries. Functions only add/flush; the caller's unit of work commits."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import and_, delete, exists, or_, select, update
+from sqlalchemy.orm import Session
+
+from .models import JobState, Metric, Simulation, TimeHistory
+
+OPS = {"lt": "__lt__", "le": "__le__", "gt": "__gt__", "ge": "__ge__"}
+
+
+def add_simulation(*, session: Session, sim: Simulation) -> Simulation:
+    """Insert a simulation row."""
+    session.add(sim)
+    session.flush()
+    return sim
+
+
+def get_simulation(*, session: Session, sim_id: str) -> Simulation | None:
+    """One simulation by id."""
+    return session.get(Simulation, sim_id)
+
+
+def get_by_idempotency_key(*, session: Session, key: str) -> Simulation | None:
+    """The simulation created with this Idempotency-Key, if any."""
+    return session.scalars(select(Simulation).where(Simulation.idempotency_key == key)).first()
+
+
+def find_reusable(*, session: Session, request_hash: str) -> Simulation | None:
+    """A succeeded simulation of the same physics with stored histories."""
+    q = (select(Simulation).where(Simulation.request_hash == request_hash, Simulation.state == JobState.succeeded)
+         .where(exists().where(TimeHistory.simulation_id == Simulation.id)).order_by(Simulation.created_at)
+         .limit(1))
+    return session.scalars(q).first()
+
+
+def list_simulations(*, session: Session, state: JobState | None = None, name: str | None = None,
+                     created_after: datetime | None = None, created_before: datetime | None = None,
+                     metric_bounds: Sequence[tuple[str, str, float]] = (),
+                     cursor: tuple[datetime, str] | None = None, limit: int = 20) -> list[Simulation]:
+    """Newest first, keyset-paginated after ``cursor`` (created_at, id)."""
+    q = select(Simulation)
+    if state is not None:
+        q = q.where(Simulation.state == state)
+    if name is not None:
+        q = q.where(Simulation.name == name)
+    if created_after is not None:
+        q = q.where(Simulation.created_at >= created_after)
+    if created_before is not None:
+        q = q.where(Simulation.created_at < created_before)
+    for metric, op, value in metric_bounds:
+        cond = getattr(Metric.value, OPS[op])(value)
+        q = q.where(exists().where(Metric.simulation_id == Simulation.id, Metric.name == metric, cond))
+    if cursor is not None:
+        at, sid = cursor
+        q = q.where(or_(Simulation.created_at < at, and_(Simulation.created_at == at, Simulation.id < sid)))
+    q = q.order_by(Simulation.created_at.desc(), Simulation.id.desc()).limit(limit)
+    return list(session.scalars(q))
+
+
+def known_metric(*, session: Session, name: str) -> bool:
+    """Whether any stored run has this metric."""
+    return session.scalar(select(exists().where(Metric.name == name))) or False
+
+
+def delete_simulation(*, session: Session, sim: Simulation) -> None:
+    """Remove a run, its metrics and its histories."""
+    session.execute(delete(Metric).where(Metric.simulation_id == sim.id))
+    session.execute(delete(TimeHistory).where(TimeHistory.simulation_id == sim.id))
+    session.delete(sim)
+    session.flush()
+
+
+def claim(*, session: Session, sim_id: str, now: datetime) -> Simulation | None:
+    """Move a queued (or re-dispatched running) job to running; None if it is gone or finished."""
+    res = session.execute(
+        update(Simulation).where(Simulation.id == sim_id, Simulation.state.in_([JobState.queued, JobState.running]))
+        .values(state=JobState.running, started_at=now, updated_at=now, attempts=Simulation.attempts + 1))
+    if res.rowcount == 0:  # type: ignore[attr-defined]
+        return None
+    return session.get(Simulation, sim_id, populate_existing=True)
+
+
+def requeue(*, session: Session, sim_id: str, now: datetime, message: str) -> None:
+    """Put a job back in the queue (its worker died)."""
+    session.execute(update(Simulation).where(Simulation.id == sim_id, Simulation.state == JobState.running)
+                    .values(state=JobState.queued, updated_at=now, message=message))
+
+
+def save_result(*, session: Session, sim_id: str, payload: dict[str, Any], now: datetime) -> bool:
+    """Store metrics, histories and the succeeded state together; False if the run was deleted."""
+    sim = session.get(Simulation, sim_id)
+    if sim is None or sim.state not in (JobState.running, JobState.queued):
+        return False
+    sim.state, sim.finished_at, sim.updated_at = JobState.succeeded, now, now
+    sim.metrics, sim.worker_pid, sim.message, sim.error = payload["metrics"], payload.get("pid"), None, None
+    session.execute(delete(Metric).where(Metric.simulation_id == sim_id))
+    session.execute(delete(TimeHistory).where(TimeHistory.simulation_id == sim_id))
+    session.add_all([Metric(simulation_id=sim_id, name=k, value=v) for k, v in payload["flat"].items()])
+    h = payload["history"]
+    session.add(TimeHistory(simulation_id=sim_id, n_samples=h["n_samples"], output_interval=h["output_interval"],
+                            channels=h["channels"], codec=h["codec"], data=h["data"]))
+    session.flush()
+    return True
+
+
+def copy_result(*, session: Session, source: Simulation, target: Simulation) -> None:
+    """Give ``target`` the stored results of ``source`` (identical physics)."""
+    src_hist = session.get(TimeHistory, source.id)
+    assert src_hist is not None
+    rows = session.scalars(select(Metric).where(Metric.simulation_id == source.id))
+    session.add_all([Metric(simulation_id=target.id, name=m.name, value=m.value) for m in rows])
+    session.add(TimeHistory(simulation_id=target.id, n_samples=src_hist.n_samples,
+                            output_interval=src_hist.output_interval, channels=src_hist.channels,
+                            codec=src_hist.codec, data=src_hist.data))
+    session.flush()
+
+
+def mark_failed(*, session: Session, sim_id: str, problem: dict[str, Any], now: datetime,
+                pid: int | None = None) -> None:
+    """Terminal failure with a problem object."""
+    session.execute(update(Simulation).where(Simulation.id == sim_id)
+                    .values(state=JobState.failed, error=problem, finished_at=now, updated_at=now,
+                            message=str(problem.get("detail") or problem.get("title")), worker_pid=pid))
+
+
+def unfinished_ids(*, session: Session) -> list[str]:
+    """Jobs left queued or running, oldest first."""
+    q = (select(Simulation.id).where(Simulation.state.in_([JobState.queued, JobState.running]))
+         .order_by(Simulation.created_at))
+    return list(session.scalars(q))
+
+
+def get_history(*, session: Session, sim_id: str) -> TimeHistory | None:
+    """The stored histories of a run."""
+    return session.get(TimeHistory, sim_id)

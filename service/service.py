@@ -1,0 +1,182 @@
+"""Use cases between the routes and the repository."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import hashlib
+import hmac
+import io
+import json
+import re
+import uuid
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from . import repository as repo
+from .config import Settings
+from .errors import IdempotencyConflict, InvalidScenario, NotFound, NotReady
+from .models import TERMINAL, JobState, Simulation
+from .schemas import Scenario
+from .simulation import canonical_hash, unpack
+
+METRIC_FILTER = re.compile(r"^(?P<metric>[A-Za-z0-9_]+\.[A-Za-z0-9_]+)_(?P<op>lt|le|gt|ge)$")
+
+
+def utc(dt: datetime | None) -> datetime | None:
+    """Timestamps from SQLite come back naive; they are UTC."""
+    return dt.replace(tzinfo=UTC) if dt is not None and dt.tzinfo is None else dt
+
+
+def check_limits(scenario: Scenario, settings: Settings) -> None:
+    """Size limits that depend on settings, as 422 problems naming the field."""
+    sim = scenario.simulation
+    n = int(sim.end_time / sim.output_interval + 1e-9) + 1
+    if n > settings.max_samples:
+        raise InvalidScenario(
+            f"{n} output samples exceed the limit of {settings.max_samples}",
+            errors=[{"source": "body", "pointer": "/simulation/output_interval", "field": "simulation.output_interval",
+                     "detail": f"end_time / output_interval + 1 must be <= {settings.max_samples}",
+                     "code": "too_many_samples"}])
+    samples = scenario.impact.samples
+    if samples is not None and len(samples) > settings.max_tabulated_points:
+        raise InvalidScenario(
+            f"{len(samples)} pulse samples exceed the limit of {settings.max_tabulated_points}",
+            errors=[{"source": "body", "pointer": "/impact/samples", "field": "impact.samples",
+                     "detail": f"at most {settings.max_tabulated_points} samples", "code": "too_many_samples"}])
+
+
+def create_simulation(*, session: Session, settings: Settings, scenario: Scenario,
+                      idempotency_key: str | None) -> tuple[Simulation, bool]:
+    """Insert the job row (or find the idempotent twin); returns (simulation, needs_dispatch)."""
+    check_limits(scenario, settings)
+    digest = canonical_hash(scenario)
+    body_hash = hashlib.sha256((digest + "|" + scenario.name).encode()).hexdigest()
+    if idempotency_key:
+        twin = repo.get_by_idempotency_key(session=session, key=idempotency_key)
+        if twin is not None:
+            twin_hash = hashlib.sha256((twin.request_hash + "|" + twin.name).encode()).hexdigest()
+            if twin_hash != body_hash:
+                raise IdempotencyConflict(
+                    "this Idempotency-Key was used with a different scenario",
+                    errors=[{"source": "header", "pointer": "/Idempotency-Key", "field": "Idempotency-Key",
+                             "detail": "key reused with another body", "code": "idempotency_conflict"}])
+            return twin, False
+    now = datetime.now(UTC)
+    sim = Simulation(id=str(uuid.uuid4()), name=scenario.name, state=JobState.queued,
+                     scenario=scenario.model_dump(mode="json"), request_hash=digest, idempotency_key=idempotency_key,
+                     attempts=0, created_at=now, updated_at=now)
+    source = repo.find_reusable(session=session, request_hash=digest) if settings.reuse_results else None
+    repo.add_simulation(session=session, sim=sim)
+    if source is not None:
+        repo.copy_result(session=session, source=source, target=sim)
+        sim.state, sim.metrics, sim.started_at, sim.finished_at = JobState.succeeded, source.metrics, now, now
+        sim.message = f"reused the stored result of {source.id}"
+        session.flush()
+        return sim, False
+    return sim, True
+
+
+def get_simulation(*, session: Session, sim_id: str) -> Simulation:
+    sim = repo.get_simulation(session=session, sim_id=sim_id)
+    if sim is None:
+        raise NotFound(f"no simulation {sim_id}")
+    return sim
+
+
+def to_resource(sim: Simulation) -> dict[str, Any]:
+    """The API representation of a simulation row."""
+    done = sim.state in TERMINAL
+    return {
+        "id": sim.id, "name": sim.name, "state": sim.state.value, "done": done,
+        "created_at": utc(sim.created_at), "started_at": utc(sim.started_at), "finished_at": utc(sim.finished_at),
+        "scenario": sim.scenario, "error": sim.error if sim.state == JobState.failed else None,
+        "metrics": sim.metrics if sim.state == JobState.succeeded else None,
+        "links": {"self": f"/v1/simulations/{sim.id}", "timeseries": f"/v1/simulations/{sim.id}/timeseries"},
+    }
+
+
+def _sign(payload: bytes, secret: str) -> str:
+    return hmac.new(secret.encode(), payload, hashlib.sha256).hexdigest()[:24]
+
+
+def encode_token(sim: Simulation, filters: str, secret: str) -> str:
+    created = utc(sim.created_at)
+    assert created is not None
+    payload = json.dumps([created.isoformat(), sim.id, filters]).encode()
+    return base64.urlsafe_b64encode(payload).decode().rstrip("=") + "." + _sign(payload, secret)
+
+
+def decode_token(token: str, filters: str, secret: str) -> tuple[datetime, str]:
+    bad = InvalidScenario("page_token is not valid for this query", errors=[
+        {"source": "query", "pointer": "/page_token", "field": "page_token", "detail": "invalid page token",
+         "code": "invalid_page_token"}])
+    try:
+        body, sig = token.rsplit(".", 1)
+        payload = base64.urlsafe_b64decode(body + "=" * (-len(body) % 4))
+        if not hmac.compare_digest(sig, _sign(payload, secret)):
+            raise bad
+        created, sid, f = json.loads(payload)
+        if f != filters:
+            raise bad
+        at = datetime.fromisoformat(created)
+        if at.tzinfo is None:
+            at = at.replace(tzinfo=UTC)
+        return at, str(sid)
+    except (ValueError, TypeError, json.JSONDecodeError) as exc:
+        raise bad from exc
+
+
+def metric_bounds(params: dict[str, str]) -> list[tuple[str, str, float]]:
+    """``<metric>_<op>=value`` query parameters."""
+    out = []
+    for key, raw in params.items():
+        m = METRIC_FILTER.match(key)
+        if not m:
+            continue
+        try:
+            value = float(raw)
+        except ValueError:
+            value = float("nan")
+        if not np.isfinite(value):
+            raise InvalidScenario(f"{key} must be a finite number", errors=[
+                {"source": "query", "pointer": f"/{key}", "field": key, "detail": "not a finite number",
+                 "code": "float_parsing"}])
+        out.append((m["metric"], m["op"], value))
+    return out
+
+
+def timeseries(*, session: Session, sim: Simulation, channels: list[str] | None) -> tuple[np.ndarray, dict[str,
+                                                                                                       np.ndarray]]:
+    """Time vector and the selected channels of a succeeded run."""
+    if sim.state != JobState.succeeded:
+        raise NotReady(f"simulation {sim.id} is {sim.state.value}")
+    hist = repo.get_history(session=session, sim_id=sim.id)
+    if hist is None:
+        raise NotReady(f"simulation {sim.id} has no stored histories")
+    data = unpack(hist.data, len(hist.channels), hist.n_samples)
+    index = {name: i for i, name in enumerate(hist.channels)}
+    if channels:
+        unknown = [c for c in channels if c not in index]
+        if unknown:
+            raise InvalidScenario(f"unknown channel(s): {', '.join(unknown)}", errors=[
+                {"source": "query", "pointer": "/channels", "field": "channels",
+                 "detail": f"unknown channel {c!r}", "code": "unknown_channel"} for c in unknown])
+        names = channels
+    else:
+        names = list(hist.channels)
+    t = np.arange(hist.n_samples, dtype=float) * hist.output_interval
+    return t, {n: data[index[n]] for n in names}
+
+
+def to_csv(t: np.ndarray, channels: dict[str, np.ndarray]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["time", *channels])
+    cols = np.column_stack([t, *channels.values()]) if channels else t[:, None]
+    for row in cols:
+        w.writerow([repr(float(x)) for x in row])
+    return buf.getvalue()

@@ -1,0 +1,157 @@
+"""Scenario to solver model, the worker entry point and the history codec (no web or database code)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from typing import Any
+
+import numpy as np
+import zstandard
+
+from solver import (
+    PAPER_ELEMENTS,
+    Body,
+    Element,
+    LinearModel,
+    Load,
+    SimulationResult,
+    make_pulse,
+    modal_analysis,
+    simulate,
+)
+
+from .schemas import Scenario
+
+CODEC = "zstd+shuffle8/f8le"
+BODY_KEYS = ("displacement", "velocity", "acceleration")
+
+
+def canonical_hash(scenario: Scenario) -> str:
+    """SHA-256 of the physics of a scenario (defaults filled, name excluded)."""
+    body = scenario.model_dump(mode="json", exclude={"name"})
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def _side(component: Any, side: str) -> tuple[float, float]:
+    over = getattr(component, side, None)
+    k = over.stiffness if over is not None and over.stiffness is not None else component.stiffness
+    c = over.damping if over is not None and over.damping is not None else component.damping
+    return float(k), float(c)
+
+
+def scenario_model(scenario: Scenario) -> LinearModel:
+    """The paper's four-mass model with the scenario's parameters."""
+    v, imp = scenario.vehicle, scenario.impact
+    vel = float(imp.initial_velocity)
+    bodies = [Body(name, float(getattr(v, name).mass), 0.0, vel)
+              for name in ("bumper_beam", "crash_box_left", "crash_box_right", "chassis")]
+    values = {
+        "beam_box_left": _side(v.bumper_beam, "left"), "beam_box_right": _side(v.bumper_beam, "right"),
+        "box_chassis_left": (v.crash_box_left.stiffness, v.crash_box_left.damping),
+        "box_chassis_right": (v.crash_box_right.stiffness, v.crash_box_right.damping),
+        "chassis_ground_left": _side(v.chassis, "left"), "chassis_ground_right": _side(v.chassis, "right"),
+    }
+    elements = [Element(name, front, rear, *values[name]) for name, (front, rear, _, _) in PAPER_ELEMENTS.items()]
+    pulse = make_pulse(imp.pulse, peak_force=imp.peak_force, duration=imp.duration,
+                       samples=[list(p) for p in imp.samples] if imp.samples else None)
+    return LinearModel(bodies, elements, [Load("bumper_beam", pulse)])
+
+
+def _num(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def metrics_of(res: SimulationResult) -> dict[str, dict[str, Any]]:
+    """Nested metrics: per body, 'elements' and 'energy'."""
+    pk, en = res.peaks, res.energy
+    out: dict[str, dict[str, Any]] = {}
+    for b in res.body_names:
+        m: dict[str, Any] = dict(pk.body(b))
+        m["settling_time"] = pk.settling_time[b]
+        out[b] = m
+    elements: dict[str, Any] = {}
+    for e in res.element_names:
+        em: dict[str, Any] = {}
+        for q in ("force", "deformation"):
+            hi, lo = pk.max[f"{e}.{q}"], pk.min[f"{e}.{q}"]
+            em.update({f"max_{q}": hi.value, f"t_max_{q}": hi.time, f"min_{q}": lo.value, f"t_min_{q}": lo.time})
+        em["absorbed_energy"] = pk.absorbed_energy[e]
+        em["dissipated_energy"] = pk.dissipated_energy[e]
+        elements[e] = em
+    out["elements"] = elements
+    work = float(en.external_work[-1])
+    out["energy"] = {
+        "external_work": work, "initial": en.initial, "kinetic_final": float(en.kinetic[-1]),
+        "elastic_final": float(en.elastic_total[-1]), "dissipated_final": float(en.dissipated_total[-1]),
+        "max_external_work": float(np.max(en.external_work)),
+        "max_abs_residual": float(np.max(np.abs(en.residual))),
+    }
+    return out
+
+
+def flat_metrics(metrics: dict[str, dict[str, Any]]) -> dict[str, float]:
+    """``<body>.<key>``, ``<element>.<key>`` and ``energy.<key>`` scalars for the metrics table."""
+    flat: dict[str, float] = {}
+    for group, values in metrics.items():
+        if group == "elements":
+            for e, em in values.items():
+                flat.update({f"{e}.{k}": float(x) for k, x in em.items() if x is not None})
+        else:
+            flat.update({f"{group}.{k}": float(x) for k, x in values.items() if x is not None})
+    return flat
+
+
+def pack(channels: dict[str, np.ndarray]) -> tuple[list[str], bytes]:
+    """Channels (equal length) as one byte-shuffled, zstd-compressed float64 matrix."""
+    names = list(channels)
+    X = np.ascontiguousarray(np.vstack([channels[k] for k in names]), dtype="<f8")
+    shuffled = np.ascontiguousarray(X.view(np.uint8).reshape(-1, 8).T)
+    return names, zstandard.ZstdCompressor(level=1).compress(shuffled.tobytes())
+
+
+def unpack(data: bytes, n_channels: int, n_samples: int) -> np.ndarray:
+    """Inverse of :func:`pack`: array (n_channels, n_samples)."""
+    raw = np.frombuffer(zstandard.ZstdDecompressor().decompress(data), dtype=np.uint8)
+    return np.ascontiguousarray(raw.reshape(8, -1).T).view("<f8").reshape(n_channels, n_samples)
+
+
+def run_scenario(scenario_json: dict[str, Any]) -> dict[str, Any]:
+    """Worker entry point: solve one scenario; returns results or a problem (never raises for a bad solve)."""
+    scenario = Scenario.model_validate(scenario_json)
+    model = scenario_model(scenario)
+    res = simulate(model, scenario.simulation.end_time, scenario.simulation.output_interval)
+    if not res.success:
+        return {"ok": False, "pid": os.getpid(),
+                "problem": {"type": "https://crashlpm.dev/problems/solver-failed", "title": "Solver failed",
+                            "status": 422, "detail": res.message}}
+    metrics = metrics_of(res)
+    channels = res.channels
+    if not all(np.all(np.isfinite(v)) for v in channels.values()) or not all(
+            x is None or math.isfinite(x) for x in flat_metrics(metrics).values()):
+        return {"ok": False, "pid": os.getpid(),
+                "problem": {"type": "https://crashlpm.dev/problems/solver-failed", "title": "Solver failed",
+                            "status": 422, "detail": "the response is not finite"}}
+    names, data = pack(channels)
+    return {"ok": True, "pid": os.getpid(), "metrics": metrics, "flat": flat_metrics(metrics),
+            "history": {"n_samples": int(res.t.size), "output_interval": scenario.simulation.output_interval,
+                        "channels": names, "codec": CODEC, "data": data}}
+
+
+def modal_of(scenario: Scenario) -> dict[str, Any]:
+    """Modes and poles of the scenario's model."""
+    model = scenario_model(scenario)
+    m = modal_analysis(model)
+    modes = [{"frequency_hz": float(f), "damping_ratio": float(z) if math.isfinite(z) else 1e308,
+              "shape": {b: float(m.mode_shapes[i, j]) for i, b in enumerate(m.body_names)}}
+             for j, (f, z) in enumerate(zip(m.frequencies_hz, m.damping_ratios, strict=True))]
+    poles = [{"real": float(p.real), "imag": float(p.imag), "frequency_hz": float(f), "damping_ratio": float(z)}
+             for p, f, z in zip(m.poles, m.pole_frequencies_hz, m.pole_damping_ratios, strict=True)]
+    return {"modes": modes, "poles": poles}
+
+
+def warm_up() -> None:
+    """Import and exercise the numerics once in a fresh worker."""
+    run_scenario(Scenario(simulation={"end_time": 0.05, "output_interval": 0.001}).model_dump(mode="json"))
