@@ -7,9 +7,14 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+# physical bounds keep every derived quantity (k/m, c/m, grids) finite in double precision
+Mass = Annotated[float, Field(ge=1e-6, le=1e9, allow_inf_nan=False)]
+Stiffness = Annotated[float, Field(ge=0, le=1e12, allow_inf_nan=False)]
+Damping = Annotated[float, Field(ge=0, le=1e9, allow_inf_nan=False)]
+Duration = Annotated[float, Field(ge=1e-6, le=3600.0, allow_inf_nan=False)]
+Force = Annotated[float, Field(ge=-1e10, le=1e10, allow_inf_nan=False)]
+Speed = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
+Time = Annotated[float, Field(ge=0, le=3600.0, allow_inf_nan=False)]
 PulseKind = Literal["half_sine", "haversine", "triangular", "rectangular", "tabulated"]
 
 
@@ -20,16 +25,16 @@ class Strict(BaseModel):
 class SideOverride(Strict):
     """Left or right value of a paired spring/damper; omitted fields keep the component's value."""
 
-    stiffness: NonNegative | None = Field(None, description="Spring rate [N/m]")
-    damping: NonNegative | None = Field(None, description="Dashpot coefficient [N s/m]")
+    stiffness: Stiffness | None = Field(None, description="Spring rate [N/m]")
+    damping: Damping | None = Field(None, description="Dashpot coefficient [N s/m]")
 
 
 class Component(Strict):
     """A body of the four-mass model and the spring/damper behind it."""
 
-    mass: Positive = Field(description="Mass [kg]")
-    stiffness: NonNegative = Field(description="Spring rate [N/m]")
-    damping: NonNegative = Field(description="Dashpot coefficient [N s/m]")
+    mass: Mass = Field(description="Mass [kg]")
+    stiffness: Stiffness = Field(description="Spring rate [N/m]")
+    damping: Damping = Field(description="Dashpot coefficient [N s/m]")
 
 
 class PairedComponent(Component):
@@ -58,11 +63,11 @@ class Impact(Strict):
     """The force pulse on the bumper beam and the initial velocity of every body."""
 
     pulse: PulseKind = Field("half_sine", description="Pulse shape")
-    peak_force: Finite = Field(72_000.0, description="Peak force F [N] (ignored for tabulated)")
-    duration: Positive = Field(0.2, description="Pulse duration T [s]; the force is zero from T on (ignored for "
+    peak_force: Force = Field(72_000.0, description="Peak force F [N] (ignored for tabulated)")
+    duration: Duration = Field(0.2, description="Pulse duration T [s]; the force is zero from T on (ignored for "
                                                 "tabulated)")
-    initial_velocity: Finite = Field(0.0, description="Initial velocity of every body [m/s], positive rearward")
-    samples: list[tuple[Finite, Finite]] | None = Field(
+    initial_velocity: Speed = Field(0.0, description="Initial velocity of every body [m/s], positive rearward")
+    samples: list[tuple[Time, Force]] | None = Field(
         None, description="Tabulated pulse as [time s, force N] pairs, time strictly increasing from >= 0; "
                           "linear between points, zero after the last")
 
@@ -82,8 +87,8 @@ class Impact(Strict):
 class SimulationSpec(Strict):
     """Output grid 0, h, 2h, ... end_time."""
 
-    end_time: Positive = Field(2.0, le=3600.0, description="End of the simulated window [s]")
-    output_interval: Positive = Field(0.001, description="Spacing h of the output grid [s]")
+    end_time: Duration = Field(2.0, description="End of the simulated window [s]")
+    output_interval: Duration = Field(0.001, description="Spacing h of the output grid [s]")
 
     @model_validator(mode="after")
     def _interval_within_window(self) -> SimulationSpec:

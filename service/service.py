@@ -34,10 +34,10 @@ def utc(dt: datetime | None) -> datetime | None:
 def check_limits(scenario: Scenario, settings: Settings) -> None:
     """Size limits that depend on settings, as 422 problems naming the field."""
     sim = scenario.simulation
-    n = int(sim.end_time / sim.output_interval + 1e-9) + 1
-    if n > settings.max_samples:
+    ratio = sim.end_time / sim.output_interval
+    if not ratio < settings.max_samples:  # also catches an infinite ratio
         raise InvalidScenario(
-            f"{n} output samples exceed the limit of {settings.max_samples}",
+            f"{ratio + 1:.6g} output samples exceed the limit of {settings.max_samples}",
             errors=[{"source": "body", "pointer": "/simulation/output_interval", "field": "simulation.output_interval",
                      "detail": f"end_time / output_interval + 1 must be <= {settings.max_samples}",
                      "code": "too_many_samples"}])

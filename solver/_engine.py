@@ -114,6 +114,8 @@ def _doubling(P: Array, out: Array) -> None:
 def grid_size(end_time: float, h: float) -> int:
     """Number of samples of the grid 0, h, ..., <= end_time."""
     ratio = end_time / h
+    if not ratio < 1e15:
+        raise ValueError(f"a grid of end_time / output_interval = {ratio:g} intervals is too large")
     n = math.floor(ratio + 1e-9 * max(1.0, ratio))
     return n + 1
 

@@ -189,10 +189,13 @@ class LinearModel:
         minv = 1.0 / np.array([b.mass for b in bodies])
         A = np.zeros((2 * n, 2 * n))
         A[:n, n:] = np.eye(n)
-        A[n:, :n] = -minv[:, None] * self.K
-        A[n:, n:] = -minv[:, None] * self.C
+        with np.errstate(over="ignore", invalid="ignore"):
+            A[n:, :n] = -minv[:, None] * self.K
+            A[n:, n:] = -minv[:, None] * self.C
         Bz = np.zeros((2 * n, len(loads)))
         Bz[n:, :] = minv[:, None] * B
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Bz))):
+            raise ValueError("stiffness/mass or damping/mass ratios overflow; check the magnitudes")
         object.__setattr__(self, "A_state", A)
         object.__setattr__(self, "B_state", Bz)
 

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Body, Path, Request
 from sqlalchemy import text
 
-from ..errors import NotFound, Unavailable
+from ..errors import InvalidScenario, NotFound, Unavailable
 from ..schemas import PAPER_EXAMPLE, ModalResponse, Preset, Problem, Scenario
 from ..simulation import modal_of
 
@@ -41,7 +41,10 @@ def get_preset(name: Annotated[str, Path(max_length=100)]) -> Preset:
 def modal(scenario: Annotated[Scenario | None, Body(openapi_examples={"paper": {"value": PAPER_EXAMPLE}})] = None
           ) -> ModalResponse:
     """Natural frequencies, damping ratios and mode shapes of a scenario's model (no simulation)."""
-    return ModalResponse.model_validate(modal_of(scenario or Scenario()))
+    try:
+        return ModalResponse.model_validate(modal_of(scenario or Scenario()))
+    except ValueError as exc:
+        raise InvalidScenario(str(exc)) from exc
 
 
 @router.get("/healthz", tags=["health"])

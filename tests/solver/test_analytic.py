@@ -190,7 +190,7 @@ def test_modal_analysis_two_dof_closed_form():
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_failed_solve_is_a_result_not_an_exception():
-    model = LinearModel([Body("a", 1e-300, 0.0, 1e300)], [Element("s", "a", "ground", 1e300, 0.0)])
+    model = LinearModel([Body("a", 1e-6, 1e300, 0.0)], [Element("s", "a", "ground", 1e12, 0.0)])
     res = simulate(model, 1.0, 0.1)
     assert not res.success and res.status == -1 and "finite" in res.message
 
@@ -206,8 +206,10 @@ def test_failed_solve_is_a_result_not_an_exception():
     lambda: make_pulse("sawtooth", peak_force=1.0, duration=1.0),
     lambda: Tabulated([0.0, 0.0], [1.0, 2.0]),
     lambda: simulate(paper_model(), 1.0, 0.0),
+    lambda: simulate(paper_model(), 1.0, 5e-324),
     lambda: simulate(paper_model(), 1.0, 2.0),
     lambda: paper_model(k9="1"),
+    lambda: LinearModel([Body("a", 1e-300)], [Element("e", "a", "ground", 1e300, 0.0)]),
 ])
 def test_bad_input_raises_value_error(bad):
     with pytest.raises(ValueError):

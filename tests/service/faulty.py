@@ -1,0 +1,26 @@
+"""Pools whose tasks misbehave on demand, for fault tests (imported by worker processes)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any
+
+DELAYS = {"slow": 1.5, "stuck": 60.0}
+
+
+def delayed(fn: Callable[..., Any], scenario: dict[str, Any]) -> Any:
+    time.sleep(DELAYS.get(scenario.get("name", ""), 0.0))
+    return fn(scenario)
+
+
+class DelayingPool(ProcessPoolExecutor):
+    """Runs each job after a delay chosen by the scenario's name (``slow``, ``stuck``)."""
+
+    def __init__(self, workers: int) -> None:
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
+        return super().submit(delayed, fn, *args, **kwargs)
