@@ -10,7 +10,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from datetime import UTC, datetime
 from typing import Any
@@ -18,7 +18,7 @@ from typing import Any
 from sqlalchemy.orm import Session, sessionmaker
 
 from . import repository as repo
-from .db import session_scope
+from .db import make_engine, make_sessionmaker, session_scope
 from .errors import TYPE_BASE
 from .simulation import run_scenario, warm_up
 
@@ -29,25 +29,47 @@ def utcnow() -> datetime:
     return datetime.now(UTC)
 
 
-def _init_worker() -> None:
+_worker_sessions: sessionmaker[Session] | None = None
+
+
+def init_worker(database_url: str) -> None:
+    """Worker start: own engine and sessions, numerics warmed up."""
+    global _worker_sessions
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _worker_sessions = make_sessionmaker(make_engine(database_url))
     warm_up()
 
 
-def process_pool(workers: int) -> Executor:
-    """The default pool: forkserver processes with single-threaded BLAS, warmed up."""
+def execute_job(sim_id: str, scenario: dict[str, Any]) -> dict[str, Any]:
+    """Run one job in a worker and store its outcome there, in one transaction."""
+    assert _worker_sessions is not None, "worker not initialised"
+    payload = run_scenario(scenario)
+    now = utcnow()
+    with session_scope(_worker_sessions) as s:
+        if payload["ok"]:
+            stored = repo.save_result(session=s, sim_id=sim_id, payload=payload, now=now)
+        else:
+            repo.mark_failed(session=s, sim_id=sim_id, problem=payload["problem"], now=now, pid=payload.get("pid"))
+            stored = True
+    return {"ok": payload["ok"], "stored": stored, "pid": os.getpid()}
+
+
+def process_pool(workers: int, database_url: str) -> Executor:
+    """The default pool: forkserver processes with single-threaded BLAS, each with its own engine."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     ctx = multiprocessing.get_context("forkserver")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker,
+                               initargs=(database_url,))
 
 
 class JobManager:
     """Runs at most ``workers`` jobs at once; the database row stays the source of truth."""
 
-    def __init__(self, sessions: sessionmaker[Session], *, workers: int, timeout: float, attempts: int,
-                 executor_factory: Callable[[int], Executor] = process_pool) -> None:
+    def __init__(self, sessions: sessionmaker[Session], *, database_url: str, workers: int, timeout: float,
+                 attempts: int, executor_factory: Callable[[int, str], Executor] = process_pool) -> None:
         self.sessions = sessions
+        self.database_url = database_url
         self.workers, self.timeout, self.attempts = workers, timeout, attempts
         self._factory = executor_factory
         self._executor: Executor | None = None
@@ -62,9 +84,18 @@ class JobManager:
         self.rebuilds = 0
 
     # lifecycle -----------------------------------------------------------------------------------
+    def _new_pool(self) -> Executor:
+        """A pool whose workers are spawned and initialised, so job clocks measure only the job."""
+        ex = self._factory(self.workers, self.database_url)
+        try:
+            wait([ex.submit(os.getpid) for _ in range(self.workers)], timeout=120)
+        except Exception:  # a pool that cannot start shows up as broken on first use
+            log.exception("worker pool warm-up failed")
+        return ex
+
     def start(self) -> None:
         """Create the pool, start the watchdog and re-dispatch jobs a dead process left unfinished."""
-        self._executor = self._factory(self.workers)
+        self._executor = self._new_pool()
         self._watchdog.start()
         with session_scope(self.sessions) as s:
             ids = repo.unfinished_ids(session=s)
@@ -119,13 +150,12 @@ class JobManager:
                 sim_id = self._pending.popleft()
                 ex = self._executor
             with session_scope(self.sessions) as s:
-                sim = repo.claim(session=s, sim_id=sim_id, now=utcnow())
-                scenario = dict(sim.scenario) if sim is not None else None
+                scenario = repo.claim(session=s, sim_id=sim_id, now=utcnow())
             if scenario is None:
                 self._done(sim_id)
                 continue
             try:
-                fut = ex.submit(run_scenario, scenario)
+                fut = ex.submit(execute_job, sim_id, scenario)
             except (BrokenProcessPool, RuntimeError):
                 self._rebuild(ex)
                 with self._lock:
@@ -150,15 +180,11 @@ class JobManager:
         try:
             if timed_out:
                 raise TimeoutError
-            payload = fut.result()
-            with session_scope(self.sessions) as s:
-                if payload["ok"]:
-                    repo.save_result(session=s, sim_id=sim_id, payload=payload, now=now)
-                else:
-                    repo.mark_failed(session=s, sim_id=sim_id, problem=payload["problem"], now=now,
-                                     pid=payload.get("pid"))
+            fut.result()  # the worker stored the outcome
         except TimeoutError:
             self._fail(sim_id, "job-timeout", "Job timed out", f"the job exceeded its {self.timeout:g} s limit")
+            if ex is not None:
+                self._rebuild(ex)
         except BrokenProcessPool:
             if ex is not None:
                 self._rebuild(ex)
@@ -197,8 +223,17 @@ class JobManager:
         with self._lock:
             if self._executor is not broken or self._stop.is_set():
                 return
-            self._executor = self._factory(self.workers)
-            self.rebuilds += 1
+            self._executor = None  # nothing is dispatched while the new pool warms up
+        fresh = self._new_pool()
+        with self._lock:
+            stopped = self._stop.is_set()
+            if not stopped:
+                self._executor = fresh
+                self.rebuilds += 1
+        if stopped:
+            _kill_workers(fresh)
+            fresh.shutdown(wait=False, cancel_futures=True)
+            return
         log.warning("worker pool rebuilt (%d)", self.rebuilds)
         broken.shutdown(wait=False, cancel_futures=True)
 

@@ -57,7 +57,7 @@ class _TooLarge(Exception):
 
 
 def create_app(settings: Settings | None = None, *,
-               executor_factory: Callable[[int], Executor] | None = None) -> FastAPI:
+               executor_factory: Callable[[int, str], Executor] | None = None) -> FastAPI:
     """Build the ASGI app; the engine, sessions and worker pool are created in the lifespan."""
     settings = settings or get_settings()
 
@@ -65,7 +65,8 @@ def create_app(settings: Settings | None = None, *,
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         engine = make_engine(settings.database_url)
         sessions = make_sessionmaker(engine)
-        jobs = JobManager(sessions, workers=settings.workers, timeout=settings.job_timeout,
+        jobs = JobManager(sessions, database_url=settings.database_url, workers=settings.workers,
+                          timeout=settings.job_timeout,
                           attempts=settings.job_attempts, executor_factory=executor_factory or process_pool)
         app.state.settings, app.state.engine, app.state.sessions, app.state.jobs = settings, engine, sessions, jobs
         jobs.start()

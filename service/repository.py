@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import and_, delete, exists, or_, select, update
+from sqlalchemy import and_, delete, exists, insert, or_, select, update
 from sqlalchemy.orm import Session
 
 from .models import JobState, Metric, Simulation, TimeHistory
@@ -76,14 +76,13 @@ def delete_simulation(*, session: Session, sim: Simulation) -> None:
     session.flush()
 
 
-def claim(*, session: Session, sim_id: str, now: datetime) -> Simulation | None:
-    """Move a queued (or re-dispatched running) job to running; None if it is gone or finished."""
-    res = session.execute(
+def claim(*, session: Session, sim_id: str, now: datetime) -> dict[str, Any] | None:
+    """Move a queued (or re-dispatched running) job to running; returns its scenario, None if gone or finished."""
+    row = session.execute(
         update(Simulation).where(Simulation.id == sim_id, Simulation.state.in_([JobState.queued, JobState.running]))
-        .values(state=JobState.running, started_at=now, updated_at=now, attempts=Simulation.attempts + 1))
-    if res.rowcount == 0:  # type: ignore[attr-defined]
-        return None
-    return session.get(Simulation, sim_id, populate_existing=True)
+        .values(state=JobState.running, started_at=now, updated_at=now, attempts=Simulation.attempts + 1)
+        .returning(Simulation.scenario)).first()
+    return None if row is None else dict(row[0])
 
 
 def requeue(*, session: Session, sim_id: str, now: datetime, message: str) -> None:
@@ -93,19 +92,19 @@ def requeue(*, session: Session, sim_id: str, now: datetime, message: str) -> No
 
 
 def save_result(*, session: Session, sim_id: str, payload: dict[str, Any], now: datetime) -> bool:
-    """Store metrics, histories and the succeeded state together; False if the run was deleted."""
-    sim = session.get(Simulation, sim_id)
-    if sim is None or sim.state not in (JobState.running, JobState.queued):
+    """Store metrics, histories and the succeeded state together; False if the run was deleted or finished."""
+    res = session.execute(
+        update(Simulation).where(Simulation.id == sim_id, Simulation.state.in_([JobState.running, JobState.queued]))
+        .values(state=JobState.succeeded, finished_at=now, updated_at=now, metrics=payload["metrics"],
+                worker_pid=payload.get("pid"), message=None, error=None))
+    if res.rowcount == 0:  # type: ignore[attr-defined]
         return False
-    sim.state, sim.finished_at, sim.updated_at = JobState.succeeded, now, now
-    sim.metrics, sim.worker_pid, sim.message, sim.error = payload["metrics"], payload.get("pid"), None, None
-    session.execute(delete(Metric).where(Metric.simulation_id == sim_id))
-    session.execute(delete(TimeHistory).where(TimeHistory.simulation_id == sim_id))
-    session.add_all([Metric(simulation_id=sim_id, name=k, value=v) for k, v in payload["flat"].items()])
+    session.execute(insert(Metric), [{"simulation_id": sim_id, "name": k, "value": v}
+                                     for k, v in payload["flat"].items()])
     h = payload["history"]
-    session.add(TimeHistory(simulation_id=sim_id, n_samples=h["n_samples"], output_interval=h["output_interval"],
-                            channels=h["channels"], codec=h["codec"], data=h["data"]))
-    session.flush()
+    session.execute(insert(TimeHistory).values(
+        simulation_id=sim_id, n_samples=h["n_samples"], output_interval=h["output_interval"], channels=h["channels"],
+        codec=h["codec"], data=h["data"]))
     return True
 
 
@@ -123,8 +122,9 @@ def copy_result(*, session: Session, source: Simulation, target: Simulation) -> 
 
 def mark_failed(*, session: Session, sim_id: str, problem: dict[str, Any], now: datetime,
                 pid: int | None = None) -> None:
-    """Terminal failure with a problem object."""
-    session.execute(update(Simulation).where(Simulation.id == sim_id)
+    """Terminal failure with a problem object (a finished job keeps its outcome)."""
+    session.execute(update(Simulation).where(Simulation.id == sim_id,
+                                             Simulation.state.in_([JobState.queued, JobState.running]))
                     .values(state=JobState.failed, error=problem, finished_at=now, updated_at=now,
                             message=str(problem.get("detail") or problem.get("title")), worker_pid=pid))
 

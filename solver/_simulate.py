@@ -468,22 +468,31 @@ def _energy(res: SimulationResult) -> EnergyHistory:
             eu = np.zeros(Na)
             eu[2 * n:] = pc.G[j]
             Q[n_el + j] = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
+        cache: dict[float, Array] = {}
+
+        def W(tau: float, pc: Piece = pc, Q: Array = Q, cache: dict[float, Array] = cache) -> Array:
+            key = round(tau / h, 9) if h else tau
+            if key not in cache:
+                cache[key] = van_loan(pc.A, Q, tau)
+            return cache[key]
+
+        def quad(z: Array, Wm: Array) -> Array:
+            return np.asarray(np.einsum("i,mij,j->m", z, Wm, z))
+
         if pc.count == 0:
-            carry += np.einsum("i,mij,j->m", pc.z_start, van_loan(pc.A, Q, pc.length), pc.z_start)
+            carry += quad(pc.z_start, W(pc.length))
             continue
         s0 = pc.first * h - pc.start
-        head = (np.einsum("i,mij,j->m", pc.z_start, van_loan(pc.A, Q, s0), pc.z_start) if s0 > 1e-15
-                else np.zeros(len(Q)))
+        head = quad(pc.z_start, W(s0)) if s0 > 1e-15 else np.zeros(len(Q))
         base = carry + head
         seg = acc[:, pc.first:pc.first + pc.count]
         seg[:, 0] = base
         if pc.count > 1:
-            per = np.einsum("ik,mij,jk->mk", Z[:, :-1], van_loan(pc.A, Q, h), Z[:, :-1])
+            Zl = Z[:, :-1]
+            per = np.sum(np.matmul(W(h), Zl) * Zl[None], axis=1)  # z_k^T W z_k for every interval
             seg[:, 1:] = base[:, None] + np.cumsum(per, axis=1)
         tail = pc.end - (pc.first + pc.count - 1) * h
-        zl = Z[:, -1]
-        carry = seg[:, -1] + (np.einsum("i,mij,j->m", zl, van_loan(pc.A, Q, tail), zl) if tail > 1e-15
-                              else 0.0)
+        carry = seg[:, -1] + (quad(Z[:, -1], W(tail)) if tail > 1e-15 else 0.0)
     dissipated = {e: acc[j] for j, e in enumerate(model.element_names)}
     work = acc[n_el:].sum(axis=0) if n_ld else np.zeros(res.t.size)
     return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated,

@@ -8,19 +8,22 @@ from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from typing import Any
 
+from service.jobs import init_worker
+
 DELAYS = {"slow": 1.5, "stuck": 60.0}
 
 
-def delayed(fn: Callable[..., Any], scenario: dict[str, Any]) -> Any:
+def delayed(fn: Callable[..., Any], sim_id: str, scenario: dict[str, Any]) -> Any:
     time.sleep(DELAYS.get(scenario.get("name", ""), 0.0))
-    return fn(scenario)
+    return fn(sim_id, scenario)
 
 
 class DelayingPool(ProcessPoolExecutor):
     """Runs each job after a delay chosen by the scenario's name (``slow``, ``stuck``)."""
 
-    def __init__(self, workers: int) -> None:
-        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"))
+    def __init__(self, workers: int, database_url: str) -> None:
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"),
+                         initializer=init_worker, initargs=(database_url,))
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         return super().submit(delayed, fn, *args, **kwargs)

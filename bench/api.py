@@ -1,0 +1,111 @@
+"""API benchmark against a real uvicorn process: GET /healthz vs POST /v1/simulations?wait=true (paper scenario).
+
+Run: ``.venv/bin/python bench/api.py``. Uses a temporary SQLite database, 2 solver workers and result reuse off,
+so every POST really simulates and stores its histories.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import httpx
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER = {"name": "paper baseline"}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
+
+
+def sequential(client: httpx.Client, fn, n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn(client)
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def concurrent(url: str, fn, n: int, threads: int) -> float:
+    """Requests per second with ``threads`` clients sharing ``n`` requests."""
+    per = n // threads
+    clients = [httpx.Client(base_url=url, timeout=60) for _ in range(threads)]
+
+    def run(c: httpx.Client) -> None:
+        for _ in range(per):
+            fn(c)
+
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(run, clients))
+    dt = time.perf_counter() - t0
+    for c in clients:
+        c.close()
+    return per * threads / dt
+
+
+def healthz(c: httpx.Client) -> None:
+    assert c.get("/healthz").status_code == 200
+
+
+def simulate(c: httpx.Client) -> None:
+    r = c.post("/v1/simulations", params={"wait": "true"}, json=PAPER)
+    assert r.status_code == 201 and r.json()["state"] == "succeeded", r.text
+
+
+def main() -> None:
+    tmp = tempfile.mkdtemp(prefix="crashlpm-bench-")
+    db = f"sqlite:///{tmp}/bench.db"
+    env = {**os.environ, "CRASHLPM_DATABASE_URL": db, "CRASHLPM_WORKERS": "2", "CRASHLPM_REUSE_RESULTS": "false"}
+    subprocess.run([sys.executable, "-m", "alembic", "upgrade", "head"], cwd=ROOT, env=env, check=True)
+    port = free_port()
+    url = f"http://127.0.0.1:{port}"
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port",
+                             str(port), "--log-level", "warning", "--no-access-log"], cwd=ROOT, env=env)
+    try:
+        for _ in range(300):
+            try:
+                if httpx.get(url + "/readyz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        with httpx.Client(base_url=url, timeout=60) as c:
+            sequential(c, healthz, 50)
+            sequential(c, simulate, 20)
+            lat_h = sequential(c, healthz, 500)
+            lat_s = sequential(c, simulate, 300)
+        rate_h = concurrent(url, healthz, 2000, 8)
+        rate_s = concurrent(url, simulate, 800, 8)
+    finally:
+        proc.terminate()
+        proc.wait(30)
+    p50h, p99h = pct(lat_h, 50) * 1e3, pct(lat_h, 99) * 1e3
+    p50s, p99s = pct(lat_s, 50) * 1e3, pct(lat_s, 99) * 1e3
+    print("Real uvicorn process, SQLite (WAL), 2 solver workers, client on the same 2-core machine")
+    print(f"  GET /healthz                   p50 {p50h:7.2f} ms  p99 {p99h:7.2f} ms  {rate_h:7.0f} req/s (8 clients)")
+    print(f"  POST /v1/simulations?wait=true p50 {p50s:7.2f} ms  p99 {p99s:7.2f} ms  {rate_s:7.0f} sim/s (8 clients)")
+    print(f"  ratio POST/healthz: p50 {p50s / p50h:.1f}x, throughput {rate_h / rate_s:.1f}x   "
+          f"(mean POST {statistics.mean(lat_s) * 1e3:.2f} ms)")
+    print(f"GOAL post_wait_p50: {p50s:.2f} ms (goal < 15 ms) {'met' if p50s < 15 else 'missed'}")
+    print(f"GOAL post_wait_throughput: {rate_s:.0f} sim/s (goal >= 100 sim/s) {'met' if rate_s >= 100 else 'missed'}")
+
+
+if __name__ == "__main__":
+    main()
