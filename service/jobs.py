@@ -167,6 +167,9 @@ class JobManager:
 
     def _on_done(self, sim_id: str) -> Callable[[Future[Any]], None]:
         def callback(fut: Future[Any]) -> None:
+            # the worker stored the outcome itself: wake the waiters now, bookkeeping follows
+            if not fut.cancelled() and fut.exception() is None and sim_id not in self._timed_out:
+                self._done(sim_id)
             self._writer.submit(self._finish, sim_id, fut)
         return callback
 

@@ -146,6 +146,7 @@ class LinearModel:
     D: NDArray[np.float64] = field(init=False, repr=False)
     A_state: NDArray[np.float64] = field(init=False, repr=False)
     B_state: NDArray[np.float64] = field(init=False, repr=False)
+    z0_state: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
@@ -197,6 +198,8 @@ class LinearModel:
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Bz))):
             raise ValueError("stiffness/mass or damping/mass ratios overflow; check the magnitudes")
         object.__setattr__(self, "A_state", A)
+        object.__setattr__(self, "z0_state", np.array([b.initial_displacement for b in bodies]
+                                                       + [b.initial_velocity for b in bodies], dtype=float))
         object.__setattr__(self, "B_state", Bz)
 
     @property

@@ -242,25 +242,26 @@ def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float =
     if n_samples > max_samples:
         raise ValueError(f"grid of {n_samples} samples exceeds max_samples={max_samples}")
     pieces = build_pieces(model, end_time)
-    z0 = np.concatenate([model.x0, model.v0])
-    propagate(pieces, z0, h, n_samples)
-    n = len(model.bodies)
-    kin = np.empty((n_samples, 3 * n))
+    propagate(pieces, model.z0_state, h, n_samples)
+    n, N = len(model.bodies), 2 * len(model.bodies)
+    zt = np.empty((n_samples, N))
+    acc_t = np.empty((n_samples, n))
     u_t = np.zeros((n_samples, len(model.loads)))
     for pc in pieces:
         blk = pc.block
         assert blk is not None
         sl = slice(pc.first, pc.first + pc.count)
-        kin[sl, :2 * n] = blk[:, :2 * n]
-        kin[sl, 2 * n:] = np.dot(blk, pc.A[n:2 * n].T)
+        zt[sl] = blk[:, :N]
+        np.dot(blk, np.ascontiguousarray(pc.A[n:N].T), out=acc_t[sl])
         if pc.G.size:
-            u_t[sl] = np.dot(blk[:, 2 * n:], pc.G.T)
-    kin = kin.T
-    acc, U = kin[2 * n:], u_t.T
-    ok = bool(np.isfinite(kin[2 * n:, -1]).all() and np.isfinite(acc).all())
+            np.dot(blk[:, N:], pc.G.T, out=u_t[sl])
+    # non-finite values propagate to the last state or into the accelerations
+    ok = math.isfinite(float(zt[-1].sum()) + float(acc_t.sum()))
+    acc, U = acc_t.T, u_t.T
+    kin_x, kin_v = zt[:, :n].T, zt[:, n:].T
     return SimulationResult(
         model=model, t=np.arange(n_samples, dtype=float) * h,
-        displacement=kin[:n], velocity=kin[n:2 * n], acceleration=acc, applied_force=U,
+        displacement=kin_x, velocity=kin_v, acceleration=acc, applied_force=U,
         status=0 if ok else -1,
         message="exact solution" if ok else "response is not finite",
         pieces=pieces,
