@@ -21,7 +21,7 @@ from .config import Settings
 from .errors import IdempotencyConflict, InvalidScenario, NotFound, NotReady
 from .models import TERMINAL, JobState, Simulation
 from .schemas import Scenario
-from .simulation import canonical_hash, unpack
+from .simulation import canonical_hash, expand_channels, scenario_model, unpack
 
 METRIC_FILTER = re.compile(r"^(?P<metric>[A-Za-z0-9_]+\.[A-Za-z0-9_]+)_(?P<op>lt|le|gt|ge)$")
 
@@ -158,18 +158,19 @@ def timeseries(*, session: Session, sim: Simulation, channels: list[str] | None)
     if hist is None:
         raise NotReady(f"simulation {sim.id} has no stored histories")
     data = unpack(hist.data, len(hist.channels), hist.n_samples)
-    index = {name: i for i, name in enumerate(hist.channels)}
+    model = scenario_model(Scenario.model_validate(sim.scenario))
+    every = expand_channels(model, dict(zip(hist.channels, data, strict=True)))
     if channels:
-        unknown = [c for c in channels if c not in index]
+        unknown = [c for c in channels if c not in every]
         if unknown:
             raise InvalidScenario(f"unknown channel(s): {', '.join(unknown)}", errors=[
                 {"source": "query", "pointer": "/channels", "field": "channels",
                  "detail": f"unknown channel {c!r}", "code": "unknown_channel"} for c in unknown])
         names = channels
     else:
-        names = list(hist.channels)
+        names = list(every)
     t = np.arange(hist.n_samples, dtype=float) * hist.output_interval
-    return t, {n: data[index[n]] for n in names}
+    return t, {n: every[n] for n in names}
 
 
 def to_csv(t: np.ndarray, channels: dict[str, np.ndarray]) -> str:

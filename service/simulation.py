@@ -15,6 +15,7 @@ from solver import (
     PAPER_ELEMENTS,
     Body,
     Element,
+    EnergyHistory,
     LinearModel,
     Load,
     SimulationResult,
@@ -118,6 +119,37 @@ def unpack(data: bytes, n_channels: int, n_samples: int) -> np.ndarray:
     return np.ascontiguousarray(raw.reshape(8, -1).T).view("<f8").reshape(n_channels, n_samples)
 
 
+def stored_channels(res: SimulationResult) -> dict[str, np.ndarray]:
+    """The independent histories: body kinematics, per-damper dissipation and external work."""
+    out = {f"{b}.{q}": getattr(res, q)[i] for q in BODY_KEYS for i, b in enumerate(res.body_names)}
+    en = res.energy
+    out.update({f"energy.dissipated.{e}": en.dissipated[e] for e in res.element_names})
+    out["energy.external_work"] = en.external_work
+    return out
+
+
+def expand_channels(model: LinearModel, stored: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Every channel of :attr:`SimulationResult.channels`, derived from the stored ones with the same arithmetic."""
+    bodies, elements = model.body_names, model.element_names
+    X = np.vstack([stored[f"{b}.displacement"] for b in bodies])
+    V = np.vstack([stored[f"{b}.velocity"] for b in bodies])
+    k, c = model.stiffnesses, model.dampings
+    deformation = model.D @ X
+    force = k[:, None] * deformation + c[:, None] * (model.D @ V)
+    out = {f"{b}.{q}": stored[f"{b}.{q}"] for q in BODY_KEYS for b in bodies}
+    out.update({f"{e}.deformation": deformation[j] for j, e in enumerate(elements)})
+    out.update({f"{e}.force": force[j] for j, e in enumerate(elements)})
+    masses = np.diag(model.M)
+    energy = EnergyHistory(
+        kinetic=0.5 * masses @ V**2,
+        elastic={e: 0.5 * k[j] * deformation[j] ** 2 for j, e in enumerate(elements)},
+        dissipated={e: stored[f"energy.dissipated.{e}"] for e in elements},
+        external_work=stored["energy.external_work"],
+        initial=float(0.5 * masses @ model.v0**2 + 0.5 * k @ (model.D @ model.x0) ** 2))
+    out.update({f"energy.{name}": v for name, v in energy.as_channels().items()})
+    return out
+
+
 def run_scenario(scenario_json: dict[str, Any]) -> dict[str, Any]:
     """Worker entry point: solve one scenario; returns results or a problem (never raises for a bad solve)."""
     scenario = Scenario.model_validate(scenario_json)
@@ -128,7 +160,7 @@ def run_scenario(scenario_json: dict[str, Any]) -> dict[str, Any]:
                 "problem": {"type": "https://crashlpm.dev/problems/solver-failed", "title": "Solver failed",
                             "status": 422, "detail": res.message}}
     metrics = metrics_of(res)
-    channels = res.channels
+    channels = stored_channels(res)
     if not all(np.all(np.isfinite(v)) for v in channels.values()) or not all(
             x is None or math.isfinite(x) for x in flat_metrics(metrics).values()):
         return {"ok": False, "pid": os.getpid(),

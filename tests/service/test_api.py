@@ -255,3 +255,20 @@ def test_stored_metrics_are_finite(client, engine):
     with engine.connect() as conn:
         values = [r[0] for r in conn.execute(text("SELECT value FROM simulation_metrics"))]
     assert values and all(math.isfinite(v) for v in values)
+
+
+@pytest.mark.parametrize("scenario", [{}, {"vehicle": {"chassis": {"mass": 300.0, "stiffness": 8e4, "damping": 3e3,
+                                                                  "right": {"stiffness": 1.2e5}}},
+                                           "impact": {"pulse": "triangular", "initial_velocity": 2.0}}])
+def test_derived_channels_equal_the_solver_to_rounding(scenario):
+    from service.simulation import expand_channels, scenario_model, stored_channels
+
+    model = scenario_model(Scenario.model_validate(scenario))
+    res = simulate(model, 2.0, 1e-3)
+    full = expand_channels(model, stored_channels(res))
+    ref = res.channels
+    assert list(full) == list(ref)
+    energy_scale = float(np.max(np.abs(ref["energy.external_work"]))) + res.energy.initial
+    for name in ref:
+        scale = energy_scale if name.startswith("energy.") else float(np.max(np.abs(ref[name])))
+        assert np.max(np.abs(full[name] - ref[name])) <= 1e-14 * scale, name
