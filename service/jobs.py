@@ -189,8 +189,6 @@ class JobManager:
             if ex is not None:
                 self._rebuild(ex)
         except BrokenProcessPool:
-            if ex is not None:
-                self._rebuild(ex)
             with session_scope(self.sessions) as s:
                 sim = repo.get_simulation(session=s, sim_id=sim_id)
                 attempts = sim.attempts if sim is not None else self.attempts
@@ -201,6 +199,8 @@ class JobManager:
             elif sim is not None:
                 self._fail(sim_id, "worker-crashed", "Worker crashed",
                            f"the worker process died {attempts} times while running this job")
+            if ex is not None:
+                self._rebuild(ex)
         except Exception as exc:  # a bug in the worker code: fail the job, keep the service up
             log.exception("job %s failed", sim_id)
             self._fail(sim_id, "internal", "Internal error", f"{type(exc).__name__}: {exc}")

@@ -51,15 +51,25 @@ def test_worker_killed_mid_job_is_retried_once_and_breaks_no_other_job(make_clie
     assert attempts == 2
 
 
-def test_worker_killed_on_every_attempt_fails_with_a_problem(make_client):
+def running_attempt(engine, sim_id, attempt, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with engine.connect() as conn:
+            row = conn.execute(text("SELECT state, attempts FROM simulations WHERE id = :i"), {"i": sim_id}).first()
+        if row is not None and row[0] == "running" and row[1] == attempt:
+            return True
+        time.sleep(0.02)
+    return False
+
+
+def test_worker_killed_on_every_attempt_fails_with_a_problem(make_client, engine):
     with make_client(workers=1, executor_factory=DelayingPool) as client:
         sim = client.post("/v1/simulations", json={"name": "slow"}).json()["id"]
-        for _ in range(2):
-            assert wait_state(client, sim, "running")
+        for attempt in (1, 2):
+            assert running_attempt(engine, sim, attempt)
             time.sleep(0.3)
             for pid in worker_pids(client):
                 os.kill(pid, signal.SIGKILL)
-            time.sleep(0.5)
         done = wait_done(client, sim, timeout=30)
         assert done["state"] == "failed" and done["metrics"] is None
         assert done["error"]["title"] == "Worker crashed" and done["error"]["type"].endswith("worker-crashed")
