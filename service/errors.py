@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from typing import Any
 
+import orjson
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -13,6 +14,13 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 log = logging.getLogger(__name__)
 PROBLEM = "application/problem+json"
 TYPE_BASE = "https://crashlpm.dev/problems/"
+
+
+class FastJSON(JSONResponse):
+    """JSON via orjson (numpy arrays and shortest round-trip floats)."""
+
+    def render(self, content: Any) -> bytes:
+        return orjson.dumps(content, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 class ProblemError(Exception):
@@ -67,7 +75,7 @@ class Unavailable(ProblemError):
 
 def problem_response(body: dict[str, Any], headers: dict[str, str] | None = None) -> JSONResponse:
     """A problem document with its media type."""
-    return JSONResponse(body, status_code=int(body["status"]), media_type=PROBLEM, headers=headers)
+    return FastJSON(body, status_code=int(body["status"]), media_type=PROBLEM, headers=headers)
 
 
 def pointer(loc: tuple[Any, ...] | list[Any]) -> str:

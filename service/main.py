@@ -14,7 +14,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from .api import misc, simulations
 from .config import Settings, get_settings
 from .db import make_engine, make_sessionmaker
-from .errors import PayloadTooLarge, add_exception_handlers, problem_response
+from .errors import FastJSON, PayloadTooLarge, add_exception_handlers, problem_response
 from .jobs import JobManager, process_pool
 
 log = logging.getLogger(__name__)
@@ -77,6 +77,7 @@ def create_app(settings: Settings | None = None, *,
             engine.dispose()
 
     app = FastAPI(
+        default_response_class=FastJSON,
         title="crashlpm",
         version="0.1.0",
         summary="Exact lumped-parameter vehicle crash simulations over HTTP",

@@ -6,12 +6,12 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
-from fastapi.responses import JSONResponse, PlainTextResponse
+from fastapi.responses import PlainTextResponse
 
 from .. import repository as repo
 from .. import service as svc
 from ..deps import JobsDep, SessionDep, SettingsDep
-from ..errors import InvalidScenario
+from ..errors import FastJSON, InvalidScenario
 from ..models import JobState
 from ..schemas import PAPER_EXAMPLE, Problem, Scenario, SimulationList, SimulationResource, TimeSeries
 
@@ -21,12 +21,12 @@ PROBLEMS: dict[int | str, dict[str, Any]] = {
     code: {"model": Problem, "content": {"application/problem+json": {}}} for code in (404, 409, 413, 422, 503)}
 
 
-def _resource_response(sim_res: dict[str, Any], status: int) -> JSONResponse:
+def _resource_response(sim_res: dict[str, Any], status: int) -> FastJSON:
     model = SimulationResource.model_validate(sim_res)
     headers = {"Location": f"/v1/simulations/{model.id}"}
     if not model.done:
         headers["Retry-After"] = "1"
-    return JSONResponse(model.model_dump(mode="json"), status_code=status, headers=headers)
+    return FastJSON(model.model_dump(mode="json"), status_code=status, headers=headers)
 
 
 @router.post("", status_code=202, response_model=SimulationResource, responses={
@@ -38,7 +38,7 @@ def create_simulation(
                                                                           "value": PAPER_EXAMPLE}})] = None,
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
-) -> JSONResponse:
+) -> FastJSON:
     """Accept a scenario and run it in the worker pool."""
     sim, dispatch = svc.create_simulation(session=session, settings=settings, scenario=scenario or Scenario(),
                                           idempotency_key=idempotency_key)
@@ -103,7 +103,7 @@ def get_timeseries(
     as_csv = format == "csv" or (format is None and accept is not None and "text/csv" in accept)
     if as_csv:
         return PlainTextResponse(svc.to_csv(t, data), media_type="text/csv")
-    return JSONResponse({"time": t.tolist(), "channels": {k: v.tolist() for k, v in data.items()}})
+    return FastJSON({"time": t, "channels": data})
 
 
 @router.delete("/{sim_id}", status_code=204, responses=PROBLEMS)
