@@ -104,15 +104,19 @@ class JobManager:
         if ids:
             log.info("recovered %d unfinished jobs", len(ids))
 
-    def shutdown(self) -> None:
-        """Stop dispatching; unfinished jobs stay queued/running in the database for the next start."""
+    def shutdown(self, grace: float = 2.0) -> None:
+        """Stop dispatching; jobs still running after ``grace`` seconds are killed and recovered at the next start."""
         self._stop.set()
         with self._lock:
             ex, self._executor = self._executor, None
             self._pending.clear()
         if ex is not None:
-            _kill_workers(ex)
+            procs = list(getattr(ex, "_processes", {}).values())
             ex.shutdown(wait=False, cancel_futures=True)
+            deadline = time.monotonic() + grace
+            for p in procs:
+                p.join(max(0.0, deadline - time.monotonic()))
+            _kill_workers(ex)
         self._writer.shutdown(wait=True)
 
     def alive(self) -> bool:
