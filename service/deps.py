@@ -9,20 +9,14 @@ from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
 from .config import Settings
+from .db import session_scope
 from .jobs import JobManager
 
 
 def get_session(request: Request) -> Iterator[Session]:
     """The request's unit of work: commit on success, roll back on error."""
-    session = request.app.state.sessions()
-    try:
+    with session_scope(request.app.state.sessions) as session:
         yield session
-        session.commit()
-    except BaseException:
-        session.rollback()
-        raise
-    finally:
-        session.close()
 
 
 def get_settings_dep(request: Request) -> Settings:

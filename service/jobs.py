@@ -111,12 +111,14 @@ class JobManager:
             ex, self._executor = self._executor, None
             self._pending.clear()
         if ex is not None:
-            procs = list(getattr(ex, "_processes", {}).values())
+            procs = list((getattr(ex, "_processes", None) or {}).values())
             ex.shutdown(wait=False, cancel_futures=True)
             deadline = time.monotonic() + grace
             for p in procs:
                 p.join(max(0.0, deadline - time.monotonic()))
-            _kill_workers(ex)
+            for p in procs:
+                if p.is_alive():
+                    p.kill()
         self._writer.shutdown(wait=True)
 
     def alive(self) -> bool:
@@ -125,10 +127,10 @@ class JobManager:
             ex = self._executor
         if ex is None or self._stop.is_set():
             return False
-        procs = getattr(ex, "_processes", None)
+        procs = getattr(ex, "_processes", None) or {}
         if getattr(ex, "_broken", False):
             return False
-        return procs is None or all(p.is_alive() for p in procs.values())
+        return all(p.is_alive() for p in procs.values())
 
     # dispatch ------------------------------------------------------------------------------------
     def submit(self, sim_id: str) -> None:
@@ -258,7 +260,7 @@ class JobManager:
 
 
 def _kill_workers(ex: Executor) -> None:
-    for p in list(getattr(ex, "_processes", {}).values()):
+    for p in list((getattr(ex, "_processes", None) or {}).values()):
         try:
             os.kill(p.pid, signal.SIGKILL)
         except (ProcessLookupError, TypeError):

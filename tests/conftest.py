@@ -97,6 +97,16 @@ def make_client(database_url: str, clean_db: None) -> Callable[..., object]:
     return factory
 
 
+def poll(check: Callable[[], bool], timeout: float = 20.0) -> bool:
+    """True as soon as ``check()`` is, False after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.02)
+    return False
+
+
 def wait_done(client: TestClient | httpx.Client, sim_id: str, timeout: float = 30.0) -> dict[str, object]:
     deadline = time.monotonic() + timeout
     while True:
@@ -121,10 +131,11 @@ class LiveServer:
         self.env = {**os.environ, "CRASHLPM_DATABASE_URL": database_url, "CRASHLPM_ENVIRONMENT": "test", **env}
         self.proc: subprocess.Popen[bytes] | None = None
 
-    def start(self) -> LiveServer:
+    def start(self, *, own_group: bool = False) -> LiveServer:
+        """Start and wait for /readyz; ``own_group`` puts server and workers in a process group of their own."""
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port", str(self.port),
-             "--log-level", "warning"], cwd=ROOT, env=self.env)
+             "--log-level", "warning"], cwd=ROOT, env=self.env, start_new_session=own_group)
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline:
             try:

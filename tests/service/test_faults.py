@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -13,22 +11,17 @@ import httpx
 import pytest
 from sqlalchemy import text
 
-from ..conftest import ROOT, LiveServer, wait_done
+from ..conftest import LiveServer, poll, wait_done
 from .faulty import DelayingPool
 
 
 def worker_pids(client) -> list[int]:
     ex = client.app.state.jobs._executor
-    return list(getattr(ex, "_processes", {}).keys())
+    return list((getattr(ex, "_processes", None) or {}).keys())
 
 
-def wait_state(client, sim_id, state, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if client.get(f"/v1/simulations/{sim_id}").json()["state"] == state:
-            return True
-        time.sleep(0.02)
-    return False
+def wait_state(client, sim_id, state):
+    return poll(lambda: client.get(f"/v1/simulations/{sim_id}").json()["state"] == state)
 
 
 def test_worker_killed_mid_job_is_retried_once_and_breaks_no_other_job(make_client, engine):
@@ -51,15 +44,12 @@ def test_worker_killed_mid_job_is_retried_once_and_breaks_no_other_job(make_clie
     assert attempts == 2
 
 
-def running_attempt(engine, sim_id, attempt, timeout=20.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+def running_attempt(engine, sim_id, attempt):
+    def check():
         with engine.connect() as conn:
             row = conn.execute(text("SELECT state, attempts FROM simulations WHERE id = :i"), {"i": sim_id}).first()
-        if row is not None and row[0] == "running" and row[1] == attempt:
-            return True
-        time.sleep(0.02)
-    return False
+        return row is not None and tuple(row) == ("running", attempt)
+    return poll(check)
 
 
 def test_worker_killed_on_every_attempt_fails_with_a_problem(make_client, engine):
@@ -89,18 +79,7 @@ def test_stuck_job_hits_the_time_limit(make_client):
 
 
 def _server(database_url: str, **env: str) -> LiveServer:
-    srv = LiveServer(database_url, **env)
-    srv.proc = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port", str(srv.port),
-         "--log-level", "warning"], cwd=ROOT, env=srv.env, start_new_session=True)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(srv.url + "/readyz", timeout=1).status_code == 200:
-                return srv
-        except httpx.HTTPError:
-            time.sleep(0.1)
-    raise RuntimeError("server did not start")
+    return LiveServer(database_url, **env).start(own_group=True)
 
 
 def _kill_group(srv: LiveServer) -> None:
