@@ -6,6 +6,8 @@ so every POST really simulates and stores its histories.
 
 from __future__ import annotations
 
+import http.client
+import json
 import os
 import socket
 import statistics
@@ -33,7 +35,27 @@ def pct(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, int(round(q / 100 * (len(xs) - 1))))]
 
 
-def sequential(client: httpx.Client, fn, n: int) -> list[float]:
+class Conn:
+    """A light keep-alive HTTP/1.1 client (the load generator shares the machine with the server)."""
+
+    def __init__(self, port: int) -> None:
+        self.c = http.client.HTTPConnection("127.0.0.1", port, timeout=60)
+
+    def get(self, path: str) -> tuple[int, bytes]:
+        self.c.request("GET", path)
+        r = self.c.getresponse()
+        return r.status, r.read()
+
+    def post(self, path: str, body: dict) -> tuple[int, bytes]:
+        self.c.request("POST", path, body=json.dumps(body), headers={"Content-Type": "application/json"})
+        r = self.c.getresponse()
+        return r.status, r.read()
+
+    def close(self) -> None:
+        self.c.close()
+
+
+def sequential(client: Conn, fn, n: int) -> list[float]:
     out = []
     for _ in range(n):
         t0 = time.perf_counter()
@@ -42,12 +64,12 @@ def sequential(client: httpx.Client, fn, n: int) -> list[float]:
     return out
 
 
-def concurrent(url: str, fn, n: int, threads: int) -> float:
+def concurrent(port: int, fn, n: int, threads: int) -> float:
     """Requests per second with ``threads`` clients sharing ``n`` requests."""
     per = n // threads
-    clients = [httpx.Client(base_url=url, timeout=60) for _ in range(threads)]
+    clients = [Conn(port) for _ in range(threads)]
 
-    def run(c: httpx.Client) -> None:
+    def run(c: Conn) -> None:
         for _ in range(per):
             fn(c)
 
@@ -60,13 +82,13 @@ def concurrent(url: str, fn, n: int, threads: int) -> float:
     return per * threads / dt
 
 
-def healthz(c: httpx.Client) -> None:
-    assert c.get("/healthz").status_code == 200
+def healthz(c: Conn) -> None:
+    assert c.get("/healthz")[0] == 200
 
 
-def simulate(c: httpx.Client) -> None:
-    r = c.post("/v1/simulations", params={"wait": "true"}, json=PAPER)
-    assert r.status_code == 201 and r.json()["state"] == "succeeded", r.text
+def simulate(c: Conn) -> None:
+    status, body = c.post("/v1/simulations?wait=true", PAPER)
+    assert status == 201 and json.loads(body)["state"] == "succeeded", body[:300]
 
 
 def main() -> None:
@@ -86,13 +108,14 @@ def main() -> None:
             except httpx.HTTPError:
                 pass
             time.sleep(0.1)
-        with httpx.Client(base_url=url, timeout=60) as c:
-            sequential(c, healthz, 50)
-            sequential(c, simulate, 20)
-            lat_h = sequential(c, healthz, 500)
-            lat_s = sequential(c, simulate, 300)
-        rate_h = concurrent(url, healthz, 2000, 8)
-        rate_s = concurrent(url, simulate, 800, 8)
+        c = Conn(port)
+        sequential(c, healthz, 50)
+        sequential(c, simulate, 20)
+        lat_h = sequential(c, healthz, 500)
+        lat_s = sequential(c, simulate, 300)
+        c.close()
+        rate_h = concurrent(port, healthz, 2000, 8)
+        rate_s = concurrent(port, simulate, 800, 8)
     finally:
         proc.terminate()
         proc.wait(30)
