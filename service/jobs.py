@@ -77,6 +77,7 @@ class JobManager:
         self._pending: deque[str] = deque()
         self._running: dict[str, tuple[Future[Any], float, Executor]] = {}
         self._timed_out: set[str] = set()
+        self._reserved = 0
         self._events: dict[str, threading.Event] = {}
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="crashlpm-writer")
         self._stop = threading.Event()
@@ -99,8 +100,13 @@ class JobManager:
         self._watchdog.start()
         with session_scope(self.sessions) as s:
             ids = repo.unfinished_ids(session=s)
+            spent = repo.exhausted_ids(session=s, attempts=self.attempts)
         for sim_id in ids:
-            self.submit(sim_id)
+            if sim_id in spent:
+                self._fail(sim_id, "interrupted", "Job interrupted",
+                           f"the service stopped while this job was running, {self.attempts} times")
+            else:
+                self.submit(sim_id)
         if ids:
             log.info("recovered %d unfinished jobs", len(ids))
 
@@ -151,25 +157,38 @@ class JobManager:
             with self._lock:
                 if self._stop.is_set() or self._executor is None or not self._pending:
                     return
-                if len(self._running) >= self.workers:
+                if len(self._running) + self._reserved >= self.workers:
                     return
                 sim_id = self._pending.popleft()
                 ex = self._executor
-            with session_scope(self.sessions) as s:
-                scenario = repo.claim(session=s, sim_id=sim_id, now=utcnow())
-            if scenario is None:
-                self._done(sim_id)
-                continue
+                self._reserved += 1  # the slot is ours until the job is running or given back
             try:
-                fut = ex.submit(execute_job, sim_id, scenario)
-            except (BrokenProcessPool, RuntimeError):
-                self._rebuild(ex)
+                try:
+                    with session_scope(self.sessions) as s:
+                        scenario = repo.claim(session=s, sim_id=sim_id, now=utcnow())
+                except Exception:
+                    log.exception("could not claim job %s; it stays queued", sim_id)
+                    with self._lock:
+                        self._pending.appendleft(sim_id)
+                    return
+                if scenario is None:
+                    self._done(sim_id)
+                    continue
+                try:
+                    fut = ex.submit(execute_job, sim_id, scenario)
+                except (BrokenProcessPool, RuntimeError):
+                    with session_scope(self.sessions) as s:
+                        repo.unclaim(session=s, sim_id=sim_id, now=utcnow())
+                    self._rebuild(ex)
+                    with self._lock:
+                        self._pending.appendleft(sim_id)
+                    continue
                 with self._lock:
-                    self._pending.appendleft(sim_id)
-                continue
-            with self._lock:
-                self._running[sim_id] = (fut, time.monotonic(), ex)
-            fut.add_done_callback(self._on_done(sim_id))
+                    self._running[sim_id] = (fut, time.monotonic(), ex)
+                fut.add_done_callback(self._on_done(sim_id))
+            finally:
+                with self._lock:
+                    self._reserved -= 1
 
     def _on_done(self, sim_id: str) -> Callable[[Future[Any]], None]:
         def callback(fut: Future[Any]) -> None:
@@ -180,6 +199,16 @@ class JobManager:
         return callback
 
     def _finish(self, sim_id: str, fut: Future[Any]) -> None:
+        if self._stop.is_set():
+            return  # shutting down: the row stays queued/running and is recovered at the next start
+        try:
+            self._settle(sim_id, fut)
+        except Exception:
+            log.exception("bookkeeping of job %s failed; it is recovered at the next start", sim_id)
+            self._done(sim_id)
+        self._pump()
+
+    def _settle(self, sim_id: str, fut: Future[Any]) -> None:
         with self._lock:
             _, _, ex = self._running.pop(sim_id, (None, 0.0, None))
             timed_out = sim_id in self._timed_out
@@ -215,7 +244,6 @@ class JobManager:
                 self._pending.appendleft(sim_id)
         else:
             self._done(sim_id)
-        self._pump()
 
     def _fail(self, sim_id: str, kind: str, title: str, detail: str) -> None:
         problem = {"type": TYPE_BASE + kind, "title": title, "status": 500, "detail": detail}

@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 from typing import Any
 
 from fastapi import FastAPI
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .api import misc, simulations
@@ -43,17 +44,11 @@ class BodyLimit:
             if msg["type"] == "http.request":
                 seen += len(msg.get("body", b""))
                 if seen > self.limit:
-                    raise _TooLarge
+                    # FastAPI turns other errors raised while reading a body into 400; it re-raises this one
+                    raise StarletteHTTPException(413, f"request body exceeds {self.limit} bytes")
             return msg
 
-        try:
-            await self.app(scope, limited, send)
-        except _TooLarge:
-            await problem_response(too_big)(scope, receive, send)
-
-
-class _TooLarge(Exception):
-    pass
+        await self.app(scope, limited, send)
 
 
 def create_app(settings: Settings | None = None, *,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from datetime import datetime
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import and_, delete, exists, insert, or_, select, update
@@ -12,6 +12,10 @@ from sqlalchemy.orm import Session
 from .models import JobState, Metric, Simulation, TimeHistory
 
 OPS = {"lt": "__lt__", "le": "__le__", "gt": "__gt__", "ge": "__ge__"}
+
+
+def _utc(dt: datetime) -> datetime:
+    return dt.replace(tzinfo=UTC) if dt.tzinfo is None else dt.astimezone(UTC)
 
 
 def add_simulation(*, session: Session, sim: Simulation) -> Simulation:
@@ -49,10 +53,11 @@ def list_simulations(*, session: Session, state: JobState | None = None, name: s
         q = q.where(Simulation.state == state)
     if name is not None:
         q = q.where(Simulation.name == name)
+    # timestamps are stored in UTC (SQLite keeps no offset): compare in UTC
     if created_after is not None:
-        q = q.where(Simulation.created_at >= created_after)
+        q = q.where(Simulation.created_at >= _utc(created_after))
     if created_before is not None:
-        q = q.where(Simulation.created_at < created_before)
+        q = q.where(Simulation.created_at < _utc(created_before))
     for metric, op, value in metric_bounds:
         cond = getattr(Metric.value, OPS[op])(value)
         q = q.where(exists().where(Metric.simulation_id == Simulation.id, Metric.name == metric, cond))
@@ -83,6 +88,18 @@ def claim(*, session: Session, sim_id: str, now: datetime) -> dict[str, Any] | N
         .values(state=JobState.running, started_at=now, updated_at=now, attempts=Simulation.attempts + 1)
         .returning(Simulation.scenario)).first()
     return None if row is None else dict(row[0])
+
+
+def unclaim(*, session: Session, sim_id: str, now: datetime) -> None:
+    """Undo a claim whose job never reached a worker (the attempt is not spent)."""
+    session.execute(update(Simulation).where(Simulation.id == sim_id, Simulation.state == JobState.running)
+                    .values(state=JobState.queued, updated_at=now, attempts=Simulation.attempts - 1))
+
+
+def exhausted_ids(*, session: Session, attempts: int) -> set[str]:
+    """Unfinished jobs that already used every attempt."""
+    q = select(Simulation.id).where(Simulation.state == JobState.running, Simulation.attempts >= attempts)
+    return set(session.scalars(q))
 
 
 def requeue(*, session: Session, sim_id: str, now: datetime, message: str) -> None:

@@ -352,12 +352,14 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str,
         for sgn in (1.0, -1.0):
             m_ = C["sgn"] == sgn
             bv, bt = best[sgn]
-            order = np.argsort(vv[m_], kind="stable")
+            order = np.lexsort((vv[m_], C["ch"][m_], C["scen"][m_]))
             sc, ch, v_, t_ = C["scen"][m_][order], C["ch"][m_][order], vv[m_][order], tv[m_][order]
+            st = C["start"][m_][order]
+            last = np.r_[(sc[1:] != sc[:-1]) | (ch[1:] != ch[:-1]), True]  # best of each (scenario, channel)
+            sc, ch, v_, t_, st = sc[last], ch[last], v_[last], t_[last], st[last]
             better = v_ > bv[sc, ch]
-            # ascending order: the last write per (scenario, channel) is the largest value
             bv[sc[better], ch[better]] = v_[better]
-            bt[sc[better], ch[better]] = t_[better] + C["start"][m_][order][better]
+            bt[sc[better], ch[better]] = t_[better] + st[better]
     mx, tmx = best[1.0]
     mn, tmn = best[-1.0]
     return {"max": mx, "t_max": tmx, "min": -mn, "t_min": tmn}, bad

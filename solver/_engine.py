@@ -98,17 +98,20 @@ def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
     return pieces
 
 
-def _doubling(P: Array, out: Array) -> None:
-    """Fill rows ``out[k] = P**k @ out[0]`` (time-major, C-contiguous) in O(log k) products."""
+def _doubling(powers: list[Array], out: Array) -> None:
+    """Fill rows ``out[k] = P**k @ out[0]`` (time-major, C-contiguous) in O(log k) products.
+
+    ``powers`` holds ``(P**(2**j)).T`` for j = 0, 1, ...; it is extended in place as needed.
+    """
     count = out.shape[0]
-    PT = P.T.copy()
-    filled = 1
+    filled, level = 1, 0
     while filled < count:
         k = min(filled, count - filled)
-        np.dot(out[:k], PT, out=out[filled:filled + k])
+        np.dot(out[:k], powers[level], out=out[filled:filled + k])
         filled += k
-        if filled < count:
-            PT = np.dot(PT, PT)
+        level += 1
+        if filled < count and level == len(powers):
+            powers.append(np.dot(powers[-1], powers[-1]))
 
 
 def grid_size(end_time: float, h: float) -> int:
@@ -142,6 +145,19 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
             cache[key] = pieces[pi].phi(tau)
         return cache[key]
 
+    squarings: dict[int, list[Array]] = {}
+
+    def powers(pi: int) -> list[Array]:
+        if pi not in squarings:
+            if pieces[pi].A.shape[0] == N:
+                # the leading blocks of an augmented system's powers are the free system's powers
+                for pj, lst in squarings.items():
+                    if pieces[pj].A.shape[0] > N:
+                        squarings[pi] = [np.ascontiguousarray(Q[:N, :N]) for Q in lst]
+                        return squarings[pi]
+            squarings[pi] = [phi(pi, h).T.copy()]
+        return squarings[pi]
+
     for pi, pc in enumerate(pieces):
         last = pi == len(pieces) - 1
         first = math.ceil(pc.start / h - 1e-9)
@@ -154,7 +170,7 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
         if pc.count > 0:
             s0 = first * h - pc.start
             block[0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
-            _doubling(phi(pi, h), block)
+            _doubling(powers(pi), block)
             tail = pc.end - (stop - 1) * h
             pc.z_end = block[-1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[-1]
         else:

@@ -398,8 +398,10 @@ def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extr
             t_ref, v_ref = _refine_taylor(pc.A, sgn * C[rows], S[:, cols], dt[cols], ts[cols])
         else:
             t_ref, v_ref = _refine(pc, sgn * C, rows, S[:, cols], np.zeros(rows.size), dt[cols], ts[cols])
-        order = np.argsort(v_ref, kind="stable")
+        order = np.lexsort((v_ref, rows))  # by row, then value: the last of each row is its best
         rows, t_ref, v_ref = rows[order], t_ref[order], v_ref[order]
+        last = np.r_[rows[1:] != rows[:-1], True]
+        rows, t_ref, v_ref = rows[last], t_ref[last], v_ref[last]
         better = v_ref > bv[rows]
         bv[rows[better]], bt[rows[better]] = v_ref[better], t_ref[better]
     out = []

@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
 from fastapi.responses import PlainTextResponse
+from sqlalchemy.exc import IntegrityError
 
 from .. import repository as repo
 from .. import service as svc
@@ -40,9 +41,17 @@ def create_simulation(
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
 ) -> FastJSON:
     """Accept a scenario and run it in the worker pool."""
-    sim, dispatch = svc.create_simulation(session=session, settings=settings, scenario=scenario or Scenario(),
+    scenario = scenario or Scenario()
+    sim, dispatch = svc.create_simulation(session=session, settings=settings, scenario=scenario,
                                           idempotency_key=idempotency_key)
-    session.commit()  # the job row is durable before it is dispatched
+    try:
+        session.commit()  # the job row is durable before it is dispatched
+    except IntegrityError:
+        if not idempotency_key:
+            raise
+        session.rollback()  # a concurrent request with the same key won: answer with its simulation
+        sim, dispatch = svc.create_simulation(session=session, settings=settings, scenario=scenario,
+                                              idempotency_key=idempotency_key)
     if dispatch:
         jobs.submit(sim.id)
     if wait and sim.state not in (JobState.succeeded, JobState.failed):

@@ -272,3 +272,23 @@ def test_derived_channels_equal_the_solver_to_rounding(scenario):
     for name in ref:
         scale = energy_scale if name.startswith("energy.") else float(np.max(np.abs(ref[name])))
         assert np.max(np.abs(full[name] - ref[name])) <= 1e-14 * scale, name
+
+
+def test_streamed_oversized_body_is_413(client):
+    def chunks():
+        for _ in range(40):
+            yield b" " * 100_000
+
+    resp = client.post("/v1/simulations", content=chunks(), headers={"content-type": "application/json"})
+    assert_problem(resp, 413)
+
+
+def test_created_filters_compare_instants_not_wall_clock(client):
+    sim = post(client).json()
+    created = datetime.fromisoformat(sim["created_at"].replace("Z", "+00:00"))
+    east = (created + timedelta(hours=2)).replace(tzinfo=None).isoformat() + "+02:00"  # the same instant
+    assert [s["id"] for s in client.get("/v1/simulations", params={"created_after": east}).json()[
+        "simulations"]] == [sim["id"]]
+    later = (created + timedelta(seconds=1) - timedelta(hours=5)).replace(tzinfo=None).isoformat() + "-05:00"
+    assert [s["id"] for s in client.get("/v1/simulations", params={"created_before": later}).json()[
+        "simulations"]] == [sim["id"]]
