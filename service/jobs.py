@@ -78,6 +78,7 @@ class JobManager:
         self._running: dict[str, tuple[Future[Any], float, Executor]] = {}
         self._timed_out: set[str] = set()
         self._reserved = 0
+        self._collateral: set[str] = set()  # jobs on a pool killed for another job's timeout
         self._events: dict[str, threading.Event] = {}
         self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="crashlpm-writer")
         self._stop = threading.Event()
@@ -213,6 +214,8 @@ class JobManager:
             _, _, ex = self._running.pop(sim_id, (None, 0.0, None))
             timed_out = sim_id in self._timed_out
             self._timed_out.discard(sim_id)
+            collateral = sim_id in self._collateral
+            self._collateral.discard(sim_id)
         now = utcnow()
         retry = False
         try:
@@ -225,9 +228,11 @@ class JobManager:
                 self._rebuild(ex)
         except BrokenProcessPool:
             with session_scope(self.sessions) as s:
+                if collateral:  # killed for another job's timeout: this attempt does not count
+                    repo.unclaim(session=s, sim_id=sim_id, now=now)
                 sim = repo.get_simulation(session=s, sim_id=sim_id)
                 attempts = sim.attempts if sim is not None else self.attempts
-            if sim is not None and attempts < self.attempts:
+            if sim is not None and (collateral or attempts < self.attempts):
                 with session_scope(self.sessions) as s:
                     repo.requeue(session=s, sim_id=sim_id, now=now, message="worker died; retrying")
                 retry = True
@@ -282,6 +287,9 @@ class JobManager:
                         if now - t0 > self.timeout and not f.done() and i not in self._timed_out]
                 for i, _ in late:
                     self._timed_out.add(i)
+                pools = {id(ex) for _, ex in late}
+                self._collateral |= {i for i, (_, _, ex) in self._running.items()
+                                     if id(ex) in pools and i not in self._timed_out}
             for _, ex in late:
                 # a pool cannot cancel a running call: kill its workers; the other jobs are retried
                 _kill_workers(ex)

@@ -10,7 +10,7 @@ from typing import Any
 
 from service.jobs import init_worker
 
-DELAYS = {"slow": 1.5, "stuck": 60.0}
+DELAYS = {"slow": 1.5, "medium": 1.5, "stuck": 60.0}
 
 
 def delayed(fn: Callable[..., Any], sim_id: str, scenario: dict[str, Any]) -> Any:

@@ -156,3 +156,16 @@ def test_graceful_stop_keeps_queued_jobs_for_the_next_start(database_url, clean_
             assert [wait_done(c, i, timeout=120)["state"] for i in ids] == ["succeeded"] * 6
     finally:
         _kill_group(srv)
+
+
+def test_a_timeout_kill_does_not_charge_the_jobs_beside_it(make_client, engine):
+    with make_client(workers=2, job_timeout=2.0, executor_factory=DelayingPool) as client:
+        stuck = client.post("/v1/simulations", json={"name": "stuck"}).json()["id"]
+        time.sleep(1.0)
+        bystander = client.post("/v1/simulations", json={"name": "medium",
+                                                         "impact": {"peak_force": 5e4}}).json()["id"]
+        assert wait_done(client, stuck, timeout=20)["error"]["type"].endswith("job-timeout")
+        assert wait_done(client, bystander, timeout=20)["state"] == "succeeded"
+    with engine.connect() as conn:
+        attempts = conn.execute(text("SELECT attempts FROM simulations WHERE id = :i"), {"i": bystander}).scalar()
+    assert attempts == 1
