@@ -154,6 +154,7 @@ class JobManager:
         return True if ev is None else ev.wait(timeout)
 
     def _pump(self) -> None:
+        failures = 0
         while True:
             with self._lock:
                 if self._stop.is_set() or self._executor is None or not self._pending:
@@ -178,6 +179,12 @@ class JobManager:
                 try:
                     fut = ex.submit(execute_job, sim_id, scenario)
                 except (BrokenProcessPool, RuntimeError):
+                    failures += 1
+                    if failures >= 3:  # the pool cannot start: fail this job instead of spinning
+                        self._fail(sim_id, "pool-unavailable", "Worker pool unavailable",
+                                   "the worker pool could not be started")
+                        self._done(sim_id)
+                        return
                     with session_scope(self.sessions) as s:
                         repo.unclaim(session=s, sim_id=sim_id, now=utcnow())
                     self._rebuild(ex)
@@ -266,7 +273,13 @@ class JobManager:
             if self._executor is not broken or self._stop.is_set():
                 return
             self._executor = None  # nothing is dispatched while the new pool warms up
-        fresh = self._new_pool()
+        try:
+            fresh = self._new_pool()
+        except Exception:
+            log.exception("could not create a worker pool")
+            with self._lock:
+                self._executor = broken  # submits keep failing and are counted in _pump
+            return
         with self._lock:
             stopped = self._stop.is_set()
             if not stopped:

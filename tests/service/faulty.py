@@ -27,3 +27,17 @@ class DelayingPool(ProcessPoolExecutor):
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         return super().submit(delayed, fn, *args, **kwargs)
+
+
+def _die() -> None:
+    import os
+
+    os._exit(3)
+
+
+class DeadPool(ProcessPoolExecutor):
+    """A pool whose workers die while starting."""
+
+    def __init__(self, workers: int, database_url: str) -> None:
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"),
+                         initializer=_die)

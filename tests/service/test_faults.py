@@ -169,3 +169,16 @@ def test_a_timeout_kill_does_not_charge_the_jobs_beside_it(make_client, engine):
     with engine.connect() as conn:
         attempts = conn.execute(text("SELECT attempts FROM simulations WHERE id = :i"), {"i": bystander}).scalar()
     assert attempts == 1
+
+
+def test_a_pool_that_cannot_start_fails_jobs_instead_of_spinning(make_client):
+    from .faulty import DeadPool
+
+    with make_client(workers=1, executor_factory=DeadPool) as client:
+        t0 = time.monotonic()
+        resp = client.post("/v1/simulations", json={"name": "doomed"}, params={"wait": "true"})
+        body = wait_done(client, resp.json()["id"], timeout=60)
+        assert body["state"] == "failed"
+        assert body["error"]["type"].rsplit("/", 1)[-1] in ("pool-unavailable", "worker-crashed")
+        assert time.monotonic() - t0 < 60
+        assert client.get("/readyz").status_code == 503
