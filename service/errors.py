@@ -89,7 +89,6 @@ def _validation_errors(exc: RequestValidationError) -> list[dict[str, Any]]:
     for err in exc.errors():
         loc = list(err.get("loc", ()))
         source = loc.pop(0) if loc and loc[0] in ("body", "query", "path", "header") else "body"
-        # drop pydantic's union/tag markers such as 'tuple[...]' segments that are not fields
         out.append({"source": source, "pointer": pointer(loc), "field": ".".join(map(str, loc)) or source,
                     "detail": err.get("msg", "invalid"), "code": err.get("type", "invalid")})
     return out

@@ -68,11 +68,6 @@ def list_simulations(*, session: Session, state: JobState | None = None, name: s
     return list(session.scalars(q))
 
 
-def known_metric(*, session: Session, name: str) -> bool:
-    """Whether any stored run has this metric."""
-    return session.scalar(select(exists().where(Metric.name == name))) or False
-
-
 def delete_simulation(*, session: Session, sim: Simulation) -> None:
     """Remove a run, its metrics and its histories."""
     session.execute(delete(Metric).where(Metric.simulation_id == sim.id))

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
+from solver import PEAK_KEYS
+
 from . import repository as repo
 from .config import Settings
 from .errors import IdempotencyConflict, InvalidScenario, NotFound, NotReady
@@ -130,13 +132,25 @@ def decode_token(token: str, filters: str, secret: str) -> tuple[datetime, str]:
         raise bad from exc
 
 
+ELEMENT_KEYS = tuple(f"{p}{q}" for q in ("force", "deformation") for p in ("max_", "t_max_", "min_", "t_min_")) + (
+    "absorbed_energy", "dissipated_energy")
+ENERGY_KEYS = ("external_work", "initial", "kinetic_final", "elastic_final", "dissipated_final",
+               "max_external_work", "max_abs_residual")
+METRIC_KEYS = frozenset((*PEAK_KEYS, "settling_time", *ELEMENT_KEYS, *ENERGY_KEYS))
+
+
 def metric_bounds(params: dict[str, str]) -> list[tuple[str, str, float]]:
-    """``<metric>_<op>=value`` query parameters."""
+    """``<metric>_<op>=value`` query parameters; the metric must be one the service computes."""
     out = []
     for key, raw in params.items():
         m = METRIC_FILTER.match(key)
         if not m:
             continue
+        if m["metric"].split(".", 1)[1] not in METRIC_KEYS:
+            raise InvalidScenario(f"{m['metric']} is not a metric", errors=[
+                {"source": "query", "pointer": f"/{key}", "field": key,
+                 "detail": f"unknown metric; metric names end in one of {sorted(METRIC_KEYS)}",
+                 "code": "unknown_metric"}])
         try:
             value = float(raw)
         except ValueError:

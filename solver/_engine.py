@@ -42,12 +42,6 @@ class Piece:
     def phi(self, tau: float) -> Array:
         return np.asarray(sla.expm(self.A * tau))
 
-    def state_at(self, s: Array) -> Array:
-        """Augmented states at local times ``s`` (shape (N_aug, len(s)))."""
-        assert self.z_start is not None
-        mats = sla.expm(self.A[None, :, :] * np.asarray(s, dtype=float)[:, None, None])
-        return np.einsum("kij,j->ik", mats, self.z_start)
-
 
 def _shift(term: Term, delta: float) -> Term:
     if delta == 0.0:

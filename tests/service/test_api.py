@@ -136,6 +136,10 @@ def test_list_pages_newest_first_with_filters(client):
     token = client.get("/v1/simulations", params={"page_size": 1}).json()["next_page_token"]
     assert_problem(client.get("/v1/simulations", params={"page_token": token, "name": "x"}), 422, "/page_token")
     assert_problem(client.get("/v1/simulations", params={"chassis.max_displacement_lt": "abc"}), 422)
+    assert_problem(client.get("/v1/simulations", params={"chassis.max_happiness_lt": 1}), 422,
+                   "/chassis.max_happiness_lt")
+    assert len(client.get("/v1/simulations", params={"energy.max_abs_residual_lt": 1e-3,
+                                                    "beam_box_left.max_force_gt": 0}).json()["simulations"]) == 5
     assert_problem(client.get("/v1/simulations", params={"page_size": -1}), 422, "/page_size")
     assert_problem(client.get("/v1/simulations", params={"state": "done"}), 422, "/state")
     capped = client.get("/v1/simulations", params={"page_size": 10_000}).json()
