@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Any
 
 from sqlalchemy import and_, delete, exists, insert, or_, select, update
 from sqlalchemy.orm import Session
 
+from .db import as_utc
 from .models import JobState, Metric, Simulation, TimeHistory
 
 OPS = {"lt": "__lt__", "le": "__le__", "gt": "__gt__", "ge": "__ge__"}
-
-
-def _utc(dt: datetime) -> datetime:
-    return dt.replace(tzinfo=UTC) if dt.tzinfo is None else dt.astimezone(UTC)
 
 
 def add_simulation(*, session: Session, sim: Simulation) -> Simulation:
@@ -55,9 +52,9 @@ def list_simulations(*, session: Session, state: JobState | None = None, name: s
         q = q.where(Simulation.name == name)
     # timestamps are stored in UTC (SQLite keeps no offset): compare in UTC
     if created_after is not None:
-        q = q.where(Simulation.created_at >= _utc(created_after))
+        q = q.where(Simulation.created_at >= as_utc(created_after))
     if created_before is not None:
-        q = q.where(Simulation.created_at < _utc(created_before))
+        q = q.where(Simulation.created_at < as_utc(created_before))
     for metric, op, value in metric_bounds:
         cond = getattr(Metric.value, OPS[op])(value)
         q = q.where(exists().where(Metric.simulation_id == Simulation.id, Metric.name == metric, cond))

@@ -16,21 +16,15 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from solver import PEAK_KEYS
-
 from . import repository as repo
 from .config import Settings
+from .db import as_utc
 from .errors import IdempotencyConflict, InvalidScenario, NotFound, NotReady
 from .models import TERMINAL, JobState, Simulation
 from .schemas import Scenario
-from .simulation import canonical_hash, expand_channels, scenario_model, unpack
+from .simulation import METRIC_KEYS, canonical_hash, expand_channels, scenario_model, unpack
 
 METRIC_FILTER = re.compile(r"^(?P<metric>[A-Za-z0-9_]+\.[A-Za-z0-9_]+)_(?P<op>lt|le|gt|ge)$")
-
-
-def utc(dt: datetime | None) -> datetime | None:
-    """Timestamps from SQLite come back naive; they are UTC."""
-    return dt.replace(tzinfo=UTC) if dt is not None and dt.tzinfo is None else dt
 
 
 def check_limits(scenario: Scenario, settings: Settings) -> None:
@@ -94,7 +88,8 @@ def to_resource(sim: Simulation) -> dict[str, Any]:
     done = sim.state in TERMINAL
     return {
         "id": sim.id, "name": sim.name, "state": sim.state.value, "done": done,
-        "created_at": utc(sim.created_at), "started_at": utc(sim.started_at), "finished_at": utc(sim.finished_at),
+        "created_at": as_utc(sim.created_at), "started_at": as_utc(sim.started_at),
+        "finished_at": as_utc(sim.finished_at),
         "scenario": sim.scenario, "error": sim.error if sim.state == JobState.failed else None,
         "metrics": sim.metrics if sim.state == JobState.succeeded else None,
         "links": {"self": f"/v1/simulations/{sim.id}", "timeseries": f"/v1/simulations/{sim.id}/timeseries"},
@@ -106,7 +101,7 @@ def _sign(payload: bytes, secret: str) -> str:
 
 
 def encode_token(sim: Simulation, filters: str, secret: str) -> str:
-    created = utc(sim.created_at)
+    created = as_utc(sim.created_at)
     assert created is not None
     payload = json.dumps([created.isoformat(), sim.id, filters]).encode()
     return base64.urlsafe_b64encode(payload).decode().rstrip("=") + "." + _sign(payload, secret)
@@ -132,11 +127,6 @@ def decode_token(token: str, filters: str, secret: str) -> tuple[datetime, str]:
         raise bad from exc
 
 
-ELEMENT_KEYS = tuple(f"{p}{q}" for q in ("force", "deformation") for p in ("max_", "t_max_", "min_", "t_min_")) + (
-    "absorbed_energy", "dissipated_energy")
-ENERGY_KEYS = ("external_work", "initial", "kinetic_final", "elastic_final", "dissipated_final",
-               "max_external_work", "max_abs_residual")
-METRIC_KEYS = frozenset((*PEAK_KEYS, "settling_time", *ELEMENT_KEYS, *ENERGY_KEYS))
 
 
 def metric_bounds(params: dict[str, str]) -> list[tuple[str, str, float]]:

@@ -12,7 +12,9 @@ import numpy as np
 import zstandard
 
 from solver import (
+    BODY_QUANTITIES,
     PAPER_ELEMENTS,
+    PEAK_KEYS,
     Body,
     Element,
     EnergyHistory,
@@ -27,7 +29,12 @@ from solver import (
 from .schemas import Scenario
 
 CODEC = "zstd+shuffle8/f8le"
-BODY_KEYS = ("displacement", "velocity", "acceleration")
+ELEMENT_KEYS = tuple(f"{p}{q}" for q in ("force", "deformation") for p in ("max_", "t_max_", "min_", "t_min_")) + (
+    "absorbed_energy", "dissipated_energy")
+ENERGY_KEYS = ("external_work", "initial", "kinetic_final", "elastic_final", "dissipated_final",
+               "max_external_work", "max_abs_residual")
+#: every metric key after ``<body|element|energy>.``
+METRIC_KEYS = frozenset((*PEAK_KEYS, "settling_time", *ELEMENT_KEYS, *ENERGY_KEYS))
 
 
 def canonical_hash(scenario: Scenario) -> str:
@@ -61,10 +68,6 @@ def scenario_model(scenario: Scenario) -> LinearModel:
     return LinearModel(bodies, elements, [Load("bumper_beam", pulse)])
 
 
-def _num(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def metrics_of(res: SimulationResult) -> dict[str, dict[str, Any]]:
     """Nested metrics: per body, 'elements' and 'energy'."""
     pk, en = res.peaks, res.energy
@@ -81,6 +84,7 @@ def metrics_of(res: SimulationResult) -> dict[str, dict[str, Any]]:
             em.update({f"max_{q}": hi.value, f"t_max_{q}": hi.time, f"min_{q}": lo.value, f"t_min_{q}": lo.time})
         em["absorbed_energy"] = pk.absorbed_energy[e]
         em["dissipated_energy"] = pk.dissipated_energy[e]
+        assert tuple(em) == ELEMENT_KEYS
         elements[e] = em
     out["elements"] = elements
     work = float(en.external_work[-1])
@@ -90,6 +94,7 @@ def metrics_of(res: SimulationResult) -> dict[str, dict[str, Any]]:
         "max_external_work": float(np.max(en.external_work)),
         "max_abs_residual": float(np.max(np.abs(en.residual))),
     }
+    assert tuple(out["energy"]) == ENERGY_KEYS
     return out
 
 
@@ -121,7 +126,7 @@ def unpack(data: bytes, n_channels: int, n_samples: int) -> np.ndarray:
 
 def stored_channels(res: SimulationResult) -> dict[str, np.ndarray]:
     """The independent histories: body kinematics, per-damper dissipation and external work."""
-    out = {f"{b}.{q}": getattr(res, q)[i] for q in BODY_KEYS for i, b in enumerate(res.body_names)}
+    out = {f"{b}.{q}": getattr(res, q)[i] for q in BODY_QUANTITIES for i, b in enumerate(res.body_names)}
     en = res.energy
     out.update({f"energy.dissipated.{e}": en.dissipated[e] for e in res.element_names})
     out["energy.external_work"] = en.external_work
@@ -133,10 +138,10 @@ def expand_channels(model: LinearModel, stored: dict[str, np.ndarray]) -> dict[s
     bodies, elements = model.body_names, model.element_names
     X = np.vstack([stored[f"{b}.displacement"] for b in bodies])
     V = np.vstack([stored[f"{b}.velocity"] for b in bodies])
-    k, c = model.stiffnesses, model.dampings
-    deformation = model.D @ X
-    force = k[:, None] * deformation + c[:, None] * (model.D @ V)
-    out = {f"{b}.{q}": stored[f"{b}.{q}"] for q in BODY_KEYS for b in bodies}
+    k = model.stiffnesses
+    deformation = model.element_deformation(X)
+    force = model.element_force(X, V)
+    out = {f"{b}.{q}": stored[f"{b}.{q}"] for q in BODY_QUANTITIES for b in bodies}
     out.update({f"{e}.deformation": deformation[j] for j, e in enumerate(elements)})
     out.update({f"{e}.force": force[j] for j, e in enumerate(elements)})
     masses = np.diag(model.M)
@@ -145,7 +150,7 @@ def expand_channels(model: LinearModel, stored: dict[str, np.ndarray]) -> dict[s
         elastic={e: 0.5 * k[j] * deformation[j] ** 2 for j, e in enumerate(elements)},
         dissipated={e: stored[f"energy.dissipated.{e}"] for e in elements},
         external_work=stored["energy.external_work"],
-        initial=float(0.5 * masses @ model.v0**2 + 0.5 * k @ (model.D @ model.x0) ** 2))
+        initial=model.initial_energy)
     out.update({f"energy.{name}": v for name, v in energy.as_channels().items()})
     return out
 

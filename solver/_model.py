@@ -232,6 +232,20 @@ class LinearModel:
         """Initial velocities [m/s]."""
         return np.array([b.initial_velocity for b in self.bodies], dtype=float)
 
+    def element_deformation(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Element deformations [m] from body displacements ``x`` (n_bodies, ...)."""
+        return self.D @ x
+
+    def element_force(self, x: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Element forces [N] from body displacements and velocities (n_bodies, ...)."""
+        return self.stiffnesses[:, None] * (self.D @ x) + self.dampings[:, None] * (self.D @ v)
+
+    @property
+    def initial_energy(self) -> float:
+        """Kinetic plus elastic energy at t = 0 [J]."""
+        k = self.stiffnesses
+        return float(0.5 * np.diag(self.M) @ self.v0**2 + 0.5 * k @ (self.D @ self.x0) ** 2)
+
     def state_matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """First-order form ``z' = A z + Bz u`` with ``z = [x, v]`` (copies)."""
         return self.A_state.copy(), self.B_state.copy()

@@ -86,12 +86,11 @@ class SimulationResult:
 
     @cached_property
     def deformation(self) -> Array:
-        return self.model.D @ self.displacement
+        return self.model.element_deformation(self.displacement)
 
     @cached_property
     def force(self) -> Array:
-        return self.model.stiffnesses[:, None] * self.deformation + self.model.dampings[:, None] * (
-            self.model.D @ self.velocity)
+        return self.model.element_force(self.displacement, self.velocity)
 
     @property
     def success(self) -> bool:
@@ -451,7 +450,7 @@ def _energy(res: SimulationResult) -> EnergyHistory:
     k, c = model.stiffnesses, model.dampings
     kinetic = 0.5 * masses @ res.velocity**2
     elastic = {e: 0.5 * k[j] * res.deformation[j] ** 2 for j, e in enumerate(model.element_names)}
-    initial = float(0.5 * masses @ model.v0**2 + 0.5 * k @ (model.D @ model.x0) ** 2)
+    initial = model.initial_energy
     n_el, n_ld = len(model.elements), len(model.loads)
     body_index = {b: i for i, b in enumerate(model.body_names)}
     # cumulative integrals of quadratic forms of the augmented state: damper powers, then load powers
