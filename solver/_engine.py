@@ -8,13 +8,14 @@ autonomous linear exosystem ``w' = S w``; the augmented state ``[z, w]`` then fo
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from ._model import LinearModel
+from ._model import LinearModel, Load
 from ._pulses import Term
 
 Array = NDArray[np.float64]
@@ -52,19 +53,26 @@ def _shift(term: Term, delta: float) -> Term:
     return Term("sin", term.a * c - term.b * s, term.a * s + term.b * c, term.w)
 
 
-def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
-    """Split ``[0, end_time]`` at every pulse breakpoint and build each piece's exosystem."""
-    A0, Bz = model.A_state, model.B_state
-    N = A0.shape[0]
+@dataclass
+class ExoPiece:
+    """An interval ``[start, end)`` on which every load is ``u = G @ w`` with ``w' = S w``."""
+
+    start: float
+    end: float
+    S: Array  # exosystem matrix, (2p, 2p)
+    w0: Array  # exosystem state at ``start``, (2p,)
+    G: Array  # (n_loads, 2p)
+
+
+def exo_pieces(loads: Sequence[Load], end_time: float, extra_cuts: Sequence[float] = ()) -> list[ExoPiece]:
+    """Split ``[0, end_time]`` at every pulse breakpoint and build each interval's exosystem."""
     cuts = {0.0, float(end_time)}
-    seglists = [ld.pulse.segments() for ld in model.loads]
-    for segs in seglists:
-        for sg in segs:
-            for x in (sg.start, sg.end):
-                if 0.0 < x < end_time:
-                    cuts.add(float(x))
+    seglists = [ld.pulse.segments() for ld in loads]
+    for x in [*extra_cuts, *(y for segs in seglists for sg in segs for y in (sg.start, sg.end))]:
+        if 0.0 < x < end_time:
+            cuts.add(float(x))
     edges = sorted(cuts)
-    pieces = []
+    out = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
         terms: list[tuple[int, Term]] = []
         for li, segs in enumerate(seglists):
@@ -72,23 +80,36 @@ def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
                 if sg.start <= a < sg.end:
                     terms.extend((li, _shift(tm, a - sg.start)) for tm in sg.terms)
         p = len(terms)
-        Aa = np.zeros((N + 2 * p, N + 2 * p))
-        Aa[:N, :N] = A0
+        S = np.zeros((2 * p, 2 * p))
         w0 = np.zeros(2 * p)
-        G = np.zeros((len(model.loads), 2 * p))
+        G = np.zeros((len(loads), 2 * p))
         for j, (li, tm) in enumerate(terms):
-            i0 = N + 2 * j
+            i0 = 2 * j
             if tm.kind == "poly":
-                Aa[i0 + 1, i0] = 1.0  # d/ds [1, s] = [0, 1]
-                w0[2 * j] = 1.0
+                S[i0 + 1, i0] = 1.0  # d/ds [1, s] = [0, 1]
+                w0[i0] = 1.0
             else:
-                Aa[i0, i0 + 1] = tm.w  # d/ds [sin, cos] = w [cos, -sin]
-                Aa[i0 + 1, i0] = -tm.w
-                w0[2 * j + 1] = 1.0
-            G[li, 2 * j] = tm.a
-            G[li, 2 * j + 1] = tm.b
-        Aa[:N, N:] = Bz @ G
-        pieces.append(Piece(a, b, Aa, w0, G))
+                S[i0, i0 + 1] = tm.w  # d/ds [sin, cos] = w [cos, -sin]
+                S[i0 + 1, i0] = -tm.w
+                w0[i0 + 1] = 1.0
+            G[li, i0] = tm.a
+            G[li, i0 + 1] = tm.b
+        out.append(ExoPiece(a, b, S, w0, G))
+    return out
+
+
+def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
+    """Split ``[0, end_time]`` at every pulse breakpoint and build each piece's augmented system."""
+    A0, Bz = model.A_state, model.B_state
+    N = A0.shape[0]
+    pieces = []
+    for ex in exo_pieces(model.loads, end_time):
+        q = ex.S.shape[0]
+        Aa = np.zeros((N + q, N + q))
+        Aa[:N, :N] = A0
+        Aa[N:, N:] = ex.S
+        Aa[:N, N:] = Bz @ ex.G
+        pieces.append(Piece(ex.start, ex.end, Aa, ex.w0, ex.G))
     return pieces
 
 

@@ -12,6 +12,8 @@ from numpy.typing import NDArray
 from ._pulses import Pulse
 
 GROUND = "ground"
+BARRIER = "barrier"
+FIXED = (GROUND, BARRIER)
 
 
 def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -47,13 +49,39 @@ class Body:
     initial_velocity: float = 0.0
 
     def __post_init__(self) -> None:
-        if not self.name or self.name == GROUND or "." in self.name:
-            raise ValueError(f"body name {self.name!r} is invalid (non-empty, not 'ground', no '.')")
+        if not self.name or self.name in FIXED or "." in self.name:
+            raise ValueError(f"body name {self.name!r} is invalid (non-empty, not 'ground' or 'barrier', no '.')")
         object.__setattr__(self, "mass", _finite(f"{self.name}.mass", self.mass, positive=True))
         object.__setattr__(
             self, "initial_displacement", _finite(f"{self.name}.initial_displacement", self.initial_displacement)
         )
         object.__setattr__(self, "initial_velocity", _finite(f"{self.name}.initial_velocity", self.initial_velocity))
+
+
+def check_ends(name: str, front: str, rear: str) -> None:
+    """Validate an element's name and ends (raises ValueError)."""
+    if not name or "." in name:
+        raise ValueError(f"element name {name!r} is invalid (non-empty, no '.')")
+    if front == rear:
+        raise ValueError(f"element {name!r} joins {front!r} to itself")
+    if front == GROUND:
+        raise ValueError(f"element {name!r}: ground may only be the rear end")
+    if rear == BARRIER:
+        raise ValueError(f"element {name!r}: the barrier may only be the front end")
+    if front == BARRIER and rear == GROUND:
+        raise ValueError(f"element {name!r} joins two fixed points")
+
+
+def deformation_map(names: Sequence[str], ends: Sequence[tuple[str, str]]) -> NDArray[np.float64]:
+    """``D`` with ``deformation = D @ x``: +1 at the front body, -1 at the rear body (fixed ends omitted)."""
+    index = {b: i for i, b in enumerate(names)}
+    D = np.zeros((len(ends), len(names)))
+    for j, (front, rear) in enumerate(ends):
+        if front not in FIXED:
+            D[j, index[front]] = 1.0
+        if rear not in FIXED:
+            D[j, index[rear]] = -1.0
+    return D
 
 
 @dataclass(frozen=True)
@@ -62,14 +90,15 @@ class Element:
 
     The deformation is ``x[front] - x[rear]`` (positive in compression when the front
     body moves rearward more than the rear one); the force ``k*d + c*d'`` is positive
-    in compression. ``rear`` may be ``"ground"``.
+    in compression. ``rear`` may be ``"ground"`` (fixed behind the vehicle) and ``front`` may be
+    ``"barrier"`` (a rigid wall in front of it); both are fixed at x = 0.
 
     Parameters
     ----------
     name : str
         Stable name used in output channels (``<name>.force``).
     front, rear : str
-        Names of the joined bodies; ``rear`` may be ``"ground"``.
+        Names of the joined bodies; ``rear`` may be ``"ground"``, ``front`` may be ``"barrier"``.
     stiffness : float
         Spring rate k [N/m], >= 0.
     damping : float
@@ -83,12 +112,7 @@ class Element:
     damping: float = 0.0
 
     def __post_init__(self) -> None:
-        if not self.name or "." in self.name:
-            raise ValueError(f"element name {self.name!r} is invalid (non-empty, no '.')")
-        if self.front == self.rear:
-            raise ValueError(f"element {self.name!r} joins {self.front!r} to itself")
-        if self.front == GROUND:
-            raise ValueError(f"element {self.name!r}: ground may only be the rear end")
+        check_ends(self.name, self.front, self.rear)
         object.__setattr__(self, "stiffness", _finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
         object.__setattr__(self, "damping", _finite(f"{self.name}.damping", self.damping, nonnegative=True))
 
@@ -166,17 +190,13 @@ class LinearModel:
                 raise ValueError(f"duplicate element name {e.name!r}")
             names.add(e.name)
             for end in (e.front, e.rear):
-                if end != GROUND and end not in index:
+                if end not in FIXED and end not in index:
                     raise ValueError(f"element {e.name!r} references unknown body {end!r}")
         for ld in loads:
             if ld.body not in index:
                 raise ValueError(f"load references unknown body {ld.body!r}")
-        n, m = len(bodies), len(elements)
-        D = np.zeros((m, n))
-        for j, e in enumerate(elements):
-            D[j, index[e.front]] = 1.0
-            if e.rear != GROUND:
-                D[j, index[e.rear]] = -1.0
+        n = len(bodies)
+        D = deformation_map([b.name for b in bodies], [(e.front, e.rear) for e in elements])
         k = np.array([e.stiffness for e in elements])
         c = np.array([e.damping for e in elements])
         B = np.zeros((n, len(loads)))

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from ._model import GROUND, Body, Element, LinearModel, Load
+from ._crush import Contact, ElasticPlastic, NonlinearModel
+from ._model import BARRIER, GROUND, Body, Element, LinearModel, Load
 from ._pulses import HalfSine, Pulse
 
 #: Table 1 of the paper: masses [kg], stiffnesses [N/m], dampings [N s/m].
@@ -61,3 +62,82 @@ def paper_model(pulse: Pulse | None = None, *, initial_velocity: float = 0.0, **
     elements = [Element(name, a, b, p[k], p[c]) for name, (a, b, k, c) in PAPER_ELEMENTS.items()]
     load = Load("bumper_beam", pulse if pulse is not None else HalfSine(PAPER_PEAK_FORCE, PAPER_DURATION))
     return LinearModel(bodies, elements, [load])
+
+
+#: NHTSA test 10146 (2018 Toyota Camry, 56 km/h full frontal rigid barrier): test mass [kg], impact speed
+#: [m/s], and from the mean of channels 93/94 (rear-seat crossmember X, bias removed, CFC 60) the dynamic
+#: crush [m] and the rebound velocity [m/s] at the end of barrier contact. docs/model.md has the derivation.
+CAMRY_10146 = {"mass": 1719.0, "speed": 57.09 / 3.6, "dynamic_crush": 0.7460, "rebound_velocity": 2.606}
+
+
+def sdof_stiffnesses(mass: float, speed: float, dynamic_crush: float, rebound_velocity: float) -> tuple[float, float]:
+    """Loading and unloading stiffness [N/m] of a one-mass model that matches a test's crush and rebound.
+
+    A mass ``m`` at ``v0`` on linear loading ``k`` crushes ``C = v0 sqrt(m/k)``; unloading along ``ku``
+    returns ``e = sqrt(k/ku)`` of the speed. Hence ``k = m v0^2 / C^2`` and ``ku = k / e^2``.
+
+    Examples
+    --------
+    >>> k, ku = sdof_stiffnesses(1000.0, 10.0, 0.5, 1.0)
+    >>> round(k), round(ku)
+    (400000, 40000000)
+    """
+    k = mass * speed**2 / dynamic_crush**2
+    e = rebound_velocity / speed
+    return k, k / e**2
+
+
+def camry_sdof(speed: float | None = None) -> NonlinearModel:
+    """``camry-2018-sdof``: the 1719 kg Camry of NHTSA test 10146 as one elastic-plastic mass on the barrier.
+
+    Parameters
+    ----------
+    speed : float, optional
+        Impact speed [m/s]; default the test's 15.86 m/s.
+
+    Returns
+    -------
+    NonlinearModel
+        Body ``vehicle``, element ``front_structure`` (barrier to vehicle), linear loading and unloading
+        stiffnesses from :func:`sdof_stiffnesses` on the test's measured crush and rebound.
+    """
+    p = CAMRY_10146
+    k, ku = sdof_stiffnesses(p["mass"], p["speed"], p["dynamic_crush"], p["rebound_velocity"])
+    v = p["speed"] if speed is None else float(speed)
+    return NonlinearModel(
+        [Body("vehicle", p["mass"], 0.0, -v)],
+        [ElasticPlastic("front_structure", BARRIER, "vehicle", stiffness=k, unloading_stiffness=ku)],
+        reference_body="vehicle")
+
+
+#: ``barrier-four-mass`` masses [kg]: a mid-size car's chassis and cabin, a steel bumper beam, two crash boxes.
+BARRIER_MASSES = {"bumper_beam": 8.0, "crash_box_left": 4.0, "crash_box_right": 4.0, "chassis": 1500.0}
+#: Backbone curves (deformation [m], force [N]): each crash box crushes at about 85 kN over 0.12 m, then
+#: bottoms out; each longitudinal rail (box to chassis) crushes at a rising 120 to 250 kN.
+CRASH_BOX_CURVE = ((0.0, 0.0), (0.004, 80e3), (0.12, 90e3), (0.14, 400e3))
+RAIL_CURVE = ((0.0, 0.0), (0.005, 120e3), (0.25, 180e3), (0.55, 250e3))
+BARRIER_UNLOADING = 3.0e7  # N/m, elastic spring-back of crushed steel structures
+BUMPER_CONTACT = (2.0e7, 2.0e3)  # barrier contact stiffness [N/m] and damping [N s/m]
+STRUCTURE_DAMPING = 2.0e3  # N s/m in every crush element
+
+
+def barrier_four_mass(speed: float = 15.6) -> NonlinearModel:
+    """``barrier-four-mass``: the paper's topology as a free vehicle hitting a rigid wall.
+
+    No ground springs; the bumper beam meets the wall through a stiff contact, the bumper-to-box
+    and box-to-chassis links are crush elements (``CRASH_BOX_CURVE``, ``RAIL_CURVE``).
+
+    Parameters
+    ----------
+    speed : float
+        Impact speed [m/s] (default 15.6 m/s, 56 km/h).
+    """
+    bodies = [Body(name, m, 0.0, -float(speed)) for name, m in BARRIER_MASSES.items()]
+    elements: list[Element | ElasticPlastic | Contact] = [
+        Contact("barrier_bumper", BARRIER, "bumper_beam", *BUMPER_CONTACT),
+        *(ElasticPlastic(f"beam_box_{s}", "bumper_beam", f"crash_box_{s}", curve=CRASH_BOX_CURVE,
+                         unloading_stiffness=BARRIER_UNLOADING, damping=STRUCTURE_DAMPING) for s in ("left", "right")),
+        *(ElasticPlastic(f"box_chassis_{s}", f"crash_box_{s}", "chassis", curve=RAIL_CURVE,
+                         unloading_stiffness=BARRIER_UNLOADING, damping=STRUCTURE_DAMPING) for s in ("left", "right")),
+    ]
+    return NonlinearModel(bodies, elements, reference_body="chassis")

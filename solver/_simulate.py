@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 import scipy.linalg as sla
@@ -12,6 +13,10 @@ from numpy.typing import NDArray
 
 from ._engine import Piece, build_pieces, grid_size, piece_block, propagate, van_loan
 from ._model import LinearModel
+
+if TYPE_CHECKING:
+    from ._crush import NonlinearModel
+    from ._hybrid import HybridResult
 
 Array = NDArray[np.float64]
 
@@ -145,6 +150,11 @@ class EnergyHistory:
     dissipated: dict[str, Array]
     external_work: Array
     initial: float
+    plastic: dict[str, Array] = field(default_factory=dict)
+
+    @property
+    def plastic_total(self) -> Array:
+        return np.sum(list(self.plastic.values()), axis=0) if self.plastic else np.zeros_like(self.kinetic)
 
     @property
     def elastic_total(self) -> Array:
@@ -157,13 +167,17 @@ class EnergyHistory:
 
     @property
     def residual(self) -> Array:
-        return self.kinetic + self.elastic_total + self.dissipated_total - self.initial - self.external_work
+        return (self.kinetic + self.elastic_total + self.dissipated_total + self.plastic_total
+                - self.initial - self.external_work)
 
     def as_channels(self) -> dict[str, Array]:
         out = {"kinetic": self.kinetic, "elastic": self.elastic_total, "dissipated": self.dissipated_total,
                "external_work": self.external_work, "residual": self.residual}
         out.update({f"elastic.{k}": v for k, v in self.elastic.items()})
         out.update({f"dissipated.{k}": v for k, v in self.dissipated.items()})
+        if self.plastic:
+            out["plastic"] = self.plastic_total
+            out.update({f"plastic.{k}": v for k, v in self.plastic.items()})
         return out
 
 
@@ -183,6 +197,10 @@ class Peaks:
         Per element: largest elastic plus dissipated energy [J] over the run.
     dissipated_energy : dict of str to float
         Per element: energy dissipated by its damper over the run [J].
+    plastic_energy : dict of str to float
+        Per element: plastic (hysteretic) energy absorbed over the run [J]; empty for linear models.
+    permanent_set : dict of str to float
+        Per elastic-plastic element: deformation at which it opens at the end of the run [m].
     """
 
     max: dict[str, Extremum]
@@ -190,6 +208,8 @@ class Peaks:
     settling_time: dict[str, float | None]
     absorbed_energy: dict[str, float]
     dissipated_energy: dict[str, float]
+    plastic_energy: dict[str, float] = field(default_factory=dict)
+    permanent_set: dict[str, float] = field(default_factory=dict)
 
     def body(self, name: str) -> dict[str, float]:
         """The twelve standard metrics of a body (``max_displacement``, ``t_max_displacement``...)."""
@@ -200,13 +220,26 @@ class Peaks:
         return out
 
 
-def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float = 1e-3,
-             *, max_samples: int = 10_000_000) -> SimulationResult:
-    """Exact response of a linear lumped model to its loads and initial conditions.
+@overload
+def simulate(model: LinearModel, end_time: float = ..., output_interval: float = ...,
+             *, max_samples: int = ...) -> SimulationResult: ...
+@overload
+def simulate(model: NonlinearModel, end_time: float = ..., output_interval: float = ...,
+             *, max_samples: int = ...) -> HybridResult: ...
+
+
+def simulate(model: LinearModel | NonlinearModel, end_time: float = 2.0, output_interval: float = 1e-3,
+             *, max_samples: int = 10_000_000) -> SimulationResult | HybridResult:
+    """Exact response of a lumped model to its loads and initial conditions.
+
+    A :class:`LinearModel` is propagated with matrix exponentials over the pulse pieces. A
+    :class:`NonlinearModel` (crush and contact elements, a barrier) is piecewise linear: every
+    switching event is located to rounding and the response continues exactly from it
+    (a :class:`HybridResult`, with element states and impact metrics).
 
     Parameters
     ----------
-    model : LinearModel
+    model : LinearModel or NonlinearModel
         Bodies, elements and loads.
     end_time : float
         Last time of the grid [s], > 0.
@@ -217,7 +250,7 @@ def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float =
 
     Returns
     -------
-    SimulationResult
+    SimulationResult or HybridResult
         Time histories on ``0, h, ..., end_time``; ``peaks`` and ``energy`` are computed on access.
 
     Raises
@@ -237,6 +270,10 @@ def simulate(model: LinearModel, end_time: float = 2.0, output_interval: float =
         raise ValueError(f"end_time must be finite and > 0, got {end_time!r}")
     if not (math.isfinite(h) and 0 < h <= end_time):
         raise ValueError(f"output_interval must be finite, > 0 and <= end_time, got {h!r}")
+    if not isinstance(model, LinearModel):
+        from ._hybrid import simulate_hybrid
+
+        return simulate_hybrid(model, end_time, h, max_samples=max_samples)
     n_samples = grid_size(end_time, h)
     if n_samples > max_samples:
         raise ValueError(f"grid of {n_samples} samples exceeds max_samples={max_samples}")
@@ -358,14 +395,23 @@ def _refine_taylor(A: Array, C: Array, z: Array, width: Array, t0: Array) -> tup
 
 def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact maxima and minima of every channel (suprema/infima, one-sided limits at jumps included)."""
-    names = res.channel_names
+    pieces, blocks, times, rho = _search_blocks(res)
+    return extrema_of(res.channel_names, pieces, [_output_map(res.model, pc.A) for pc in pieces],
+                      blocks, times, rho)
+
+
+def extrema_of(names: tuple[str, ...], pieces: list[Piece], maps: list[Array], blocks: list[Array],
+               times: list[Array], rho: list[float]) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+    """Exact extrema of ``maps[i] @ z(t)`` over every piece, from states ``blocks[i]`` on a search grid.
+
+    The grid must hold at most one stationary point per interval and satisfy ``rho * width <= TAYLOR_RADIUS``
+    for the Taylor refinement (otherwise an expm Newton is used).
+    """
     nch = len(names)
     best = {1.0: (np.full(nch, -np.inf), np.zeros(nch)), -1.0: (np.full(nch, -np.inf), np.zeros(nch))}
-    pieces, blocks, times, rho = _search_blocks(res)
     found = []
-    for pi, (pc, Z, tg) in enumerate(zip(pieces, blocks, times, strict=True)):
+    for pi, (pc, Z, tg, C) in enumerate(zip(pieces, blocks, times, maps, strict=True)):
         assert pc.z_start is not None and pc.z_end is not None
-        C = _output_map(res.model, pc.A)
         S = np.column_stack([pc.z_start[:, None], Z, pc.z_end[:, None]])
         ts = np.concatenate([[pc.start], tg, [pc.end]])
         Y, Yd = C @ S, (C @ pc.A) @ S

@@ -1,0 +1,833 @@
+"""Exact event-driven response of piecewise-linear networks.
+
+Between two switching events every element law is affine in the state, so the augmented state
+``[x, v, w, 1]`` (``w`` the pulse exosystem) follows ``expm(A s)`` exactly. Switching functions
+(guards) are linear in that state; each is located between search-grid points from the exact
+degree-34 Taylor series of the state (``rho(A) * width <= 2``), to rounding.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+
+from ._crush import (
+    ELASTIC,
+    LOCKED,
+    OPEN,
+    PLASTIC,
+    STATE_NAMES,
+    UNLOADING,
+    Contact,
+    ElasticPlastic,
+    NonlinearModel,
+)
+from ._engine import ExoPiece, Piece, _doubling, exo_pieces, grid_size
+from ._model import Element
+from ._simulate import (
+    BODY_QUANTITIES,
+    ELEMENT_QUANTITIES,
+    TAYLOR_DEGREE,
+    TAYLOR_RADIUS,
+    EnergyHistory,
+    Extremum,
+    Peaks,
+    _settling,
+    extrema_of,
+)
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+MAX_SEARCH_SAMPLES = 4_000_000
+CHUNK = 64
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(12)
+
+
+@dataclass
+class Config:
+    """Element modes, loading segments and largest deformations."""
+
+    modes: list[int]
+    segs: list[int]
+    dmax: list[float]
+    clip: list[int]  # 1 while an open element is still compressed (its force clipped at zero)
+
+    def copy(self) -> Config:
+        return Config(list(self.modes), list(self.segs), list(self.dmax), list(self.clip))
+
+    def key(self) -> tuple[object, ...]:
+        return (tuple(self.modes), tuple(self.segs), tuple(self.dmax), tuple(self.clip))
+
+
+@functools.lru_cache(maxsize=4096)
+def _degree(x: float) -> int:
+    """Smallest Taylor degree with ``x^p / p! < 1e-18`` (``x = rho * width``)."""
+    x = max(x, 1e-3)
+    return next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(x) - math.lgamma(q + 1) < -41.0), TAYLOR_DEGREE)
+
+
+@dataclass
+class System:
+    """The affine system of one configuration on one pulse interval."""
+
+    A: Array  # (Na, Na) on z = [x, v, w, 1]
+    C: Array  # channel rows: x, v, a, deformation, force
+    guards: Array  # (n_guards, Na); an event is a guard becoming > 0
+    tags: list[tuple[int, str]]  # (element, transition) per guard
+    spring: Array  # (m, Na) spring part of each element force (no damper)
+    loads: Array  # (n_loads, Na) applied forces
+    hs: float = 0.0
+    powers: list[Array] = field(default_factory=list)
+    ak: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # A^k / k!
+    gk: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # guards A^k / k!
+    _spectrum: tuple[float, float] | None = None
+
+    def _spec(self) -> tuple[float, float]:
+        if self._spectrum is None:
+            eig = np.linalg.eigvals(self.A)
+            self._spectrum = (float(np.max(np.abs(eig))), float(np.max(np.abs(eig.imag))))
+        return self._spectrum
+
+    @property
+    def rho(self) -> float:
+        """Spectral radius of ``A`` [1/s]."""
+        return self._spec()[0]
+
+    @property
+    def omega(self) -> float:
+        """Largest modal frequency [rad/s]."""
+        return self._spec()[1]
+
+    def series(self, width: float) -> int:
+        """Taylor degree exact to rounding over ``width``; fills ``ak`` and ``gk`` up to it."""
+        p = _degree(self.rho * width)
+        if self.ak.shape[0] < p + 1:
+            mats = [np.eye(self.A.shape[0])]
+            for k in range(1, p + 1):
+                mats.append(mats[-1] @ self.A / k)
+            self.ak = np.array(mats)
+            self.gk = self.ak.transpose(0, 2, 1) @ self.guards.T  # (p+1, Na, ng)
+            self.gk = self.gk.transpose(0, 2, 1)
+        return p
+
+    def state(self, z: Array, tau: float) -> Array:
+        """``expm(A tau) @ z`` for ``0 <= tau <= hs`` from the series."""
+        p = self.series(max(tau, self.hs))
+        return np.asarray(np.tensordot(tau ** np.arange(p + 1.0), self.ak[:p + 1], axes=1) @ z)
+
+
+@dataclass
+class Phase(Piece):
+    """One interval between events, with its configuration and search grid."""
+
+    config: Config | None = None
+    system: System | None = None
+    grid_t: Array | None = None  # interior search-grid times
+    grid_z: Array | None = None  # states there, (Na, k)
+
+
+def _coeffs(e: object, mode: int, seg: int, dmax: float) -> tuple[float, float, float]:
+    """Force ``a + b*d + c*d'`` of an element in a free mode."""
+    if isinstance(e, Element):
+        return 0.0, e.stiffness, e.damping
+    if mode in (OPEN, LOCKED):
+        return 0.0, 0.0, 0.0
+    if isinstance(e, Contact):
+        return -e.stiffness * e.gap, e.stiffness, e.damping
+    assert isinstance(e, ElasticPlastic)
+    if mode == UNLOADING:
+        ku = e.unloading_stiffness
+        return e.backbone(dmax) - ku * dmax, ku, e.damping
+    return e.forces[seg] - e.slopes[seg] * e.points[seg], e.slopes[seg], e.damping
+
+
+def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> System:
+    """Augmented matrix, channel map and guards of a configuration."""
+    n, m = len(model.bodies), len(model.elements)
+    q = ex.S.shape[0]
+    Na = 2 * n + q + 1
+    one = Na - 1
+    D = model.D
+    abc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j]) for j, e in enumerate(model.elements)]
+                   ).reshape(m, 3)
+    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
+    locked = [j for j, md in enumerate(cfg.modes) if md == LOCKED]
+    # element force rows on z = [x, v, w, 1]: a + b D x + c D v
+    force = np.zeros((m, Na))
+    force[:, :n] = b[:, None] * D
+    force[:, n:2 * n] = c[:, None] * D
+    force[:, one] = a
+    Fz = -D.T @ force  # body forces
+    loads = np.zeros((len(model.loads), Na))
+    if q:
+        for li, ld in enumerate(model.loads):
+            Fz[model.body_names.index(ld.body), 2 * n:2 * n + q] += ex.G[li]
+        loads[:, 2 * n:2 * n + q] = ex.G
+    minv = 1.0 / model.masses
+    spring = force.copy()
+    spring[:, n:2 * n] = 0.0
+    if locked:
+        Gc = D[locked]
+        S = Gc @ (minv[:, None] * Gc.T)
+        lam = np.linalg.pinv(S) @ (Gc @ (minv[:, None] * Fz))
+        acc = minv[:, None] * (Fz - Gc.T @ lam)
+        force[locked] = lam
+        spring[locked] = lam
+    else:
+        acc = minv[:, None] * Fz
+    A = np.zeros((Na, Na))
+    A[:n, n:2 * n] = np.eye(n)
+    A[n:2 * n] = acc
+    if q:
+        A[2 * n:2 * n + q, 2 * n:2 * n + q] = ex.S
+    C = np.zeros((3 * n + 2 * m, Na))
+    C[:2 * n, :2 * n] = np.eye(2 * n)
+    C[2 * n:3 * n] = acc
+    C[3 * n:3 * n + m, :n] = D
+    C[3 * n + m:] = force
+    # every guard is  p*d + r*d' + s*1 + f*force  of one element
+    spec: list[tuple[int, str, float, float, float, float]] = []
+    for j, e in enumerate(model.elements):
+        md = cfg.modes[j]
+        if isinstance(e, Contact):
+            if md == OPEN and cfg.clip[j]:
+                spec += [(j, "engage", e.stiffness, e.damping, -e.stiffness * e.gap, 0.0),
+                         (j, "separate", -1.0, 0.0, e.gap, 0.0)]
+            elif md == OPEN:
+                spec.append((j, "close", 1.0, 0.0, -e.gap, 0.0))
+            else:
+                spec.append((j, "open", 0.0, 0.0, 0.0, -1.0))
+        elif isinstance(e, ElasticPlastic):
+            dm = cfg.dmax[j]
+            if md in (ELASTIC, PLASTIC):
+                if cfg.segs[j] + 1 < len(e.points):
+                    spec.append((j, "next", 1.0, 0.0, -e.points[cfg.segs[j] + 1], 0.0))
+                spec.append((j, "unload", 0.0, -1.0, 0.0, 0.0))
+            elif md == UNLOADING:
+                spec += [(j, "reload", 1.0, 0.0, -dm, 0.0), (j, "open", 0.0, 0.0, 0.0, -1.0)]
+            elif md == LOCKED:
+                spec += [(j, "yield", 0.0, 0.0, -e.backbone(dm), 1.0), (j, "open", 0.0, 0.0, 0.0, -1.0)]
+            elif cfg.clip[j]:
+                ku = e.unloading_stiffness
+                spec += [(j, "engage", ku, e.damping, e.backbone(dm) - ku * dm, 0.0),
+                         (j, "separate", -1.0, 0.0, e.permanent_set(dm), 0.0)]
+            else:
+                spec.append((j, "close", 1.0, 0.0, -e.permanent_set(dm), 0.0))
+    G = np.zeros((len(spec), Na))
+    if spec:
+        js = [g[0] for g in spec]
+        coef = np.array([g[2:] for g in spec])
+        G[:, :n] = coef[:, :1] * D[js]
+        G[:, n:2 * n] = coef[:, 1:2] * D[js]
+        G[:, one] = coef[:, 2]
+        G += coef[:, 3:4] * force[js]
+    return System(A, C, G, [(g[0], g[1]) for g in spec], spring, loads)
+
+
+def _loading(e: ElasticPlastic, dmax: float) -> tuple[int, int]:
+    seg = e.segment(dmax)
+    return (ELASTIC if seg == 0 and e.forces[0] == 0.0 else PLASTIC), seg
+
+
+def transition(model: NonlinearModel, cfg: Config, j: int, tag: str, z: Array) -> None:
+    """Apply one switching event of element ``j`` at augmented state ``z`` (in place)."""
+    e = model.elements[j]
+    n = len(model.bodies)
+    delta = float(model.D[j] @ z[:n])
+    if tag == "open":
+        cfg.modes[j] = OPEN
+        cfg.clip[j] = 0 if isinstance(e, ElasticPlastic) and e.rigid_unloading else 1
+    elif tag == "separate":
+        cfg.clip[j] = 0
+    elif tag == "engage":
+        cfg.clip[j] = 0
+        cfg.modes[j] = ELASTIC if isinstance(e, Contact) else UNLOADING
+    elif isinstance(e, Contact):
+        cfg.modes[j] = ELASTIC
+    else:
+        assert isinstance(e, ElasticPlastic)
+        if tag == "next":
+            cfg.segs[j] += 1
+            cfg.modes[j] = PLASTIC
+        elif tag == "unload":
+            cfg.dmax[j] = max(cfg.dmax[j], delta)
+            cfg.modes[j] = LOCKED if e.rigid_unloading else UNLOADING
+        elif tag in ("reload", "yield"):
+            cfg.dmax[j] = max(cfg.dmax[j], delta)
+            cfg.modes[j], cfg.segs[j] = _loading(e, cfg.dmax[j])
+        elif tag == "close":
+            if e.permanent_set(cfg.dmax[j]) < cfg.dmax[j]:
+                cfg.modes[j] = UNLOADING
+            else:
+                cfg.modes[j], cfg.segs[j] = _loading(e, max(cfg.dmax[j], delta))
+
+
+def initial_config(model: NonlinearModel) -> Config:
+    """Modes at t = 0 from the initial deformations and rates (refined by :func:`settle`)."""
+    d0, r0 = model.D @ model.x0, model.D @ model.v0
+    m = len(model.elements)
+    cfg = Config([ELASTIC] * m, [0] * m, [0.0] * m, [0] * m)
+    for j, e in enumerate(model.elements):
+        if isinstance(e, Contact):
+            closed = d0[j] > e.gap or (d0[j] == e.gap and r0[j] > 0)
+            cfg.modes[j] = ELASTIC if closed else OPEN
+        elif isinstance(e, ElasticPlastic):
+            if d0[j] > 0:
+                cfg.dmax[j] = float(d0[j])
+                cfg.modes[j], cfg.segs[j] = _loading(e, cfg.dmax[j])
+            elif d0[j] < 0 or r0[j] < 0:
+                cfg.modes[j] = OPEN
+            elif r0[j] == 0 and e.forces[0] > 0:
+                cfg.modes[j] = LOCKED
+            else:
+                cfg.modes[j], cfg.segs[j] = _loading(e, 0.0)
+    return cfg
+
+
+def _leading_sign(sys: System, z: Array) -> Array:
+    """Sign of every guard just after the instant of state ``z`` (first significant derivative)."""
+    out = np.zeros(sys.guards.shape[0])
+    if out.size == 0:
+        return out
+    v, s = z.copy(), np.abs(z)
+    absA, absG = np.abs(sys.A), np.abs(sys.guards)
+    undecided = np.ones(out.size, dtype=bool)
+    for _ in range(4):
+        val, scale = sys.guards @ v, absG @ s
+        sig = undecided & (np.abs(val) > 1e-12 * scale + 1e-300)
+        out[sig] = np.sign(val[sig])
+        undecided &= ~sig
+        if not undecided.any():
+            break
+        v, s = sys.A @ v, absA @ s
+    return out
+
+
+def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
+           cache: dict[tuple[object, ...], System]) -> tuple[Config, System]:
+    """Switch elements until no guard is violated just after the current instant."""
+    for _ in range(4 * len(model.elements) + 8):
+        key = (cfg.key(), id(ex))
+        if key not in cache:
+            cache[key] = assemble(model, cfg, ex)
+        sys = cache[key]
+        fire = np.nonzero(_leading_sign(sys, z) > 0)[0]
+        if fire.size == 0:
+            return cfg, sys
+        cfg = cfg.copy()
+        done = set()
+        for g in fire:
+            j, tag = sys.tags[g]
+            if j not in done:
+                transition(model, cfg, j, tag, z)
+                done.add(j)
+    raise RuntimeError("element modes did not settle")
+
+
+_SIG = np.arange(1, 17) / 16.0
+
+
+def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) -> Array:
+    """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series."""
+    p = sys.series(width)
+    cy = (sys.gk[:p + 1, gi, :] @ z) * width ** np.arange(p + 1.0)[:, None]  # in sigma = tau / width, (p+1, ng)
+    cy[0] -= tol
+    vals = (_SIG[:, None] ** np.arange(p + 1.0)[None, :]) @ cy  # (16, ng)
+    out = np.full(gi.size, np.nan)
+    for g in np.nonzero((vals > 0).any(axis=0))[0]:
+        c = cy[::-1, g].tolist()  # highest degree first, for Horner
+        k = int(np.argmax(vals[:, g] > 0))
+        lo, hi = (float(_SIG[k - 1]) if k else 0.0), float(_SIG[k])
+        x = 0.5 * (lo + hi)
+        for _ in range(100):
+            f, df = 0.0, 0.0
+            for a in c:
+                df = df * x + f
+                f = f * x + a
+            if f == 0.0:
+                break
+            if f < 0:
+                lo = x
+            else:
+                hi = x
+            new = x - f / df if df != 0.0 else math.nan
+            if not lo <= new <= hi:
+                new = 0.5 * (lo + hi)
+            elif abs(new - x) <= 1e-14:
+                x = new
+                break
+            x = new
+            if hi - lo <= 1e-14:
+                break
+        out[g] = x * width
+    return out
+
+
+@dataclass(frozen=True)
+class ImpactMetrics:
+    """Barrier-impact measures of the reference body (all None without a barrier).
+
+    Attributes
+    ----------
+    reference_body : str
+    impact_speed : float
+        Approach speed of the reference body at first contact [m/s].
+    time_of_contact : float
+        First time any barrier element is closed [s].
+    dynamic_crush : float
+        Largest approach of the reference body toward the barrier after contact [m].
+    time_of_dynamic_crush : float
+        When it occurs (zero relative velocity) [s].
+    time_of_separation : float or None
+        First time after contact that every barrier element is open [s]; None if still in contact.
+    rebound_velocity : float
+        Reference-body velocity away from the barrier at separation, or at the end if none [m/s].
+    coefficient_of_restitution : float
+        ``rebound_velocity / impact_speed`` [-].
+    """
+
+    reference_body: str
+    impact_speed: float
+    time_of_contact: float
+    dynamic_crush: float
+    time_of_dynamic_crush: float
+    time_of_separation: float | None
+    rebound_velocity: float
+    coefficient_of_restitution: float
+
+
+@dataclass
+class HybridResult:
+    """Exact response of a piecewise-linear network on a uniform grid.
+
+    Same channels as :class:`SimulationResult` plus ``state`` (per element, codes of
+    ``STATE_NAMES``), ``events`` and, with a barrier, ``impact``.
+    """
+
+    model: NonlinearModel
+    t: Array
+    displacement: Array
+    velocity: Array
+    acceleration: Array
+    deformation: Array
+    force: Array
+    state: NDArray[np.int8]
+    applied_force: Array
+    status: int
+    message: str
+    phases: list[Phase] = field(repr=False)
+    events: list[tuple[float, str, str, str]] = field(default_factory=list)
+    method: str = "exact-events"
+
+    @property
+    def success(self) -> bool:
+        return self.status == 0
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        return self.model.body_names
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return self.model.element_names
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        names = [f"{b}.{q}" for q in BODY_QUANTITIES for b in self.body_names]
+        names += [f"{e}.{q}" for q in ELEMENT_QUANTITIES for e in self.element_names]
+        return tuple(names)
+
+    @property
+    def channels(self) -> dict[str, Array]:
+        stack = np.vstack([self.displacement, self.velocity, self.acceleration, self.deformation, self.force])
+        out = dict(zip(self.channel_names, stack, strict=True))
+        out.update({f"{e}.state": self.state[j].astype(float) for j, e in enumerate(self.element_names)})
+        if self.success:
+            out.update({f"energy.{k}": v for k, v in self.energy.as_channels().items()})
+        return out
+
+    @cached_property
+    def peaks(self) -> Peaks:
+        """Exact extrema of every channel, settling times, absorbed, dissipated and plastic energy, set."""
+        if not self.success:
+            raise ValueError("no peaks for a failed simulation")
+        hi, lo = self.extrema()
+        en = self.energy
+        last = self.phases[-1].config
+        assert last is not None
+        pset: dict[str, float] = {}
+        for j, e in enumerate(self.model.elements):
+            if isinstance(e, ElasticPlastic):
+                pset[e.name] = e.permanent_set(last.dmax[j])
+        return Peaks(
+            max=hi, min=lo,
+            settling_time={b: _settling(self.t, self.displacement[i]) for i, b in enumerate(self.body_names)},
+            absorbed_energy={e: float(np.max(en.elastic[e] + en.dissipated[e] + en.plastic[e]))
+                             for e in self.element_names},
+            dissipated_energy={e: float(en.dissipated[e][-1]) for e in self.element_names},
+            plastic_energy={e: float(en.plastic[e][-1]) for e in self.element_names},
+            permanent_set=pset,
+        )
+
+    def extrema(self, channels: list[str] | None = None) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+        """Exact maxima and minima of the given channels (default all)."""
+        names = self.channel_names
+        rows = np.arange(len(names)) if channels is None else np.array([names.index(c) for c in channels])
+        items = [(ph, ph.system.C[rows], ph.grid_z, ph.grid_t, ph.system.rho) for ph in self.phases
+                 if ph.system is not None and ph.grid_z is not None and ph.grid_t is not None]
+        return extrema_of(tuple(names[i] for i in rows), [i[0] for i in items], [i[1] for i in items],
+                          [i[2] for i in items], [i[3] for i in items], [i[4] for i in items])
+
+    @cached_property
+    def energy(self) -> EnergyHistory:
+        """Energy terms on the grid; damper, plastic and load work are exact integrals."""
+        return _energy(self)
+
+    @cached_property
+    def impact(self) -> ImpactMetrics | None:
+        """Barrier-impact metrics, or None when no element touches the barrier."""
+        return _impact(self)
+
+    def state_names(self, element: str) -> list[str]:
+        """State history of one element as names."""
+        j = self.element_names.index(element)
+        return [STATE_NAMES[int(s)] for s in self.state[j]]
+
+
+def simulate_hybrid(model: NonlinearModel, end_time: float, output_interval: float, *,
+                    max_samples: int = 10_000_000, max_events: int = 100_000) -> HybridResult:
+    """Exact event-driven response (see :func:`solver.simulate`)."""
+    h = float(output_interval)
+    n_samples = grid_size(end_time, h)
+    if n_samples > max_samples:
+        raise ValueError(f"grid of {n_samples} samples exceeds max_samples={max_samples}")
+    n, m = len(model.bodies), len(model.elements)
+    exos = exo_pieces(model.loads, end_time)
+    cache: dict[tuple[object, ...], System] = {}
+    cfg = initial_config(model)
+    z = np.concatenate([model.x0, model.v0, exos[0].w0, [1.0]])
+    t = 0.0
+    phases: list[Phase] = []
+    events: list[tuple[float, str, str, str]] = []
+    status, message = 0, "exact solution"
+    T_last = (n_samples - 1) * h
+    for xi, ex in enumerate(exos):
+        last_piece = xi == len(exos) - 1
+        if xi > 0:
+            z = np.concatenate([z[:2 * n], ex.w0, [1.0]])
+        while True:
+            try:
+                new_cfg, sys = settle(model, cfg, z, ex, cache)
+            except RuntimeError as exc:
+                status, message = -2, str(exc)
+                break
+            for j in range(m):
+                if new_cfg.modes[j] != cfg.modes[j]:
+                    events.append((t, model.elements[j].name, STATE_NAMES[cfg.modes[j]],
+                                   STATE_NAMES[new_cfg.modes[j]]))
+            cfg = new_cfg
+            if len(events) > max_events:
+                status, message = -3, f"more than {max_events} switching events (chattering)"
+                break
+            stop = ex.end
+            ph, z, t, fired = _run_phase(sys, cfg, z, t, stop, h, n_samples, T_last if last_piece else None)
+            phases.append(ph)
+            if not np.all(np.isfinite(z)):
+                status, message = -1, "response is not finite"
+                break
+            if fired is None:
+                break
+            before = cfg
+            cfg = cfg.copy()
+            for g in fired:
+                j, tag = sys.tags[g]
+                transition(model, cfg, j, tag, z)
+            for j in range(m):
+                if cfg.modes[j] != before.modes[j]:
+                    events.append((t, model.elements[j].name, STATE_NAMES[before.modes[j]],
+                                   STATE_NAMES[cfg.modes[j]]))
+        if status != 0:
+            break
+    return _collect(model, phases, events, n_samples, h, status, message)
+
+
+def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: float, n_samples: int,
+               t_final: float | None) -> tuple[Phase, Array, float, IntArray | None]:
+    """Propagate from ``(t, z)`` to the first event or ``stop``; returns the phase, end state and time."""
+    A = sys.A
+    r = max(1, math.ceil(sys.omega * h / (math.pi / 4)), math.ceil(sys.rho * h / TAYLOR_RADIUS))
+    r = min(r, max(1, MAX_SEARCH_SAMPLES // n_samples))
+    hs = h / r
+    if not sys.powers or sys.hs != hs:
+        sys.powers = [np.asarray(sla.expm(A * hs)).T.copy()]
+        sys.hs = hs
+    j = math.ceil(t / hs - 1e-9)
+    if j * hs < t:
+        j += 1
+    last_j = math.floor(stop / hs + 1e-9)
+    if t_final is not None:
+        last_j = (n_samples - 1) * r
+        stop = max(stop, t_final)
+    elif last_j * hs >= stop:
+        last_j -= 1
+    tl: list[Array] = []
+    zl: list[Array] = []
+    z_prev, t_prev = z, t
+    fired: IntArray | None = None
+    t_end, z_end = stop, None
+    chunk = CHUNK
+    while j <= last_j:
+        k = min(chunk, last_j - j + 1)
+        chunk = min(4 * chunk, 8192)
+        blk = np.empty((k, z.size))
+        if zl:
+            np.dot(z_prev, sys.powers[0], out=blk[0])
+        else:
+            s0 = j * hs - t
+            blk[0] = z if s0 <= 1e-15 * max(1.0, t) else sys.state(z, s0)
+        _doubling(sys.powers, blk)
+        times = np.arange(j, j + k, dtype=float) * hs
+        hit = _search(sys, z_prev, t_prev, blk, times)
+        if hit is not None:
+            i, tau, gi = hit
+            t_left, z_left = (t_prev, z_prev) if i == 0 else (times[i - 1], blk[i - 1])
+            t_end, z_end = t_left + tau, sys.state(z_left, tau)
+            fired = gi
+            tl.append(times[:i])
+            zl.append(blk[:i])
+            break
+        tl.append(times)
+        zl.append(blk)
+        z_prev, t_prev = blk[-1], times[-1]
+        j += k
+    if z_end is None:
+        if t_final is not None:
+            t_end, z_end = t_prev, z_prev
+        else:
+            tau = stop - t_prev
+            hit2 = _search_tail(sys, z_prev, tau)
+            if hit2 is not None:
+                tau2, gi = hit2
+                t_end, z_end, fired = t_prev + tau2, sys.state(z_prev, tau2), gi
+            else:
+                z_end = z_prev if tau <= 0 else sys.state(z_prev, tau)
+    grid_t = np.concatenate(tl) if tl else np.zeros(0)
+    grid_z = np.concatenate(zl) if zl else np.zeros((0, z.size))
+    if t_final is not None and fired is None and grid_t.size:
+        grid_t, grid_z = grid_t[:-1], grid_z[:-1]  # the final sample is the phase end
+    inside = (grid_t > t) & (grid_t < t_end)
+    ph = Phase(start=t, end=t_end, A=A, w0=np.zeros(0), G=np.zeros((0, 0)), config=cfg, system=sys,
+               grid_t=grid_t[inside], grid_z=np.ascontiguousarray(grid_z[inside].T),
+               z_start=z, z_end=z_end)
+    # output samples: grid indices that are multiples of r, in [t, t_end) (the final one inclusive)
+    idx = np.rint(grid_t / hs).astype(np.int64)
+    keep = (idx % r == 0) & (grid_t >= t) & (grid_t < t_end)
+    out_t, out_z = grid_t[keep], grid_z[keep]
+    if t_final is not None and fired is None:
+        out_t = np.append(out_t, t_end)
+        out_z = np.vstack([out_z, z_end[None, :]])
+    ph.first = int(round(out_t[0] / h)) if out_t.size else 0
+    ph.count = int(out_t.size)
+    ph.block = out_z
+    return ph, z_end, t_end, fired
+
+
+def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
+            times: Array) -> tuple[int, float, IntArray] | None:
+    """First guard crossing in the intervals [t_prev, times[0]], [times[0], times[1]], ..."""
+    if sys.guards.shape[0] == 0:
+        return None
+    S = np.vstack([z_prev[None, :], blk])
+    Y = S @ sys.guards.T
+    Yd = S @ (sys.guards @ sys.A).T
+    tol = 1e-13 * (np.abs(S) @ np.abs(sys.guards).T).max(axis=0)
+    cand = (Y[1:] > tol) | ((Yd[:-1] > 0) & (Yd[1:] < 0))
+    rows = np.nonzero(cand.any(axis=1))[0]
+    ts = np.concatenate([[t_prev], times])
+    for i in rows:
+        width = float(ts[i + 1] - ts[i])
+        if width <= 0:
+            continue
+        gi = np.nonzero(cand[i])[0]
+        tau = _first_roots(sys, S[i], width, gi, tol[gi])
+        if np.any(np.isfinite(tau)):
+            best = float(np.nanmin(tau))
+            fired = gi[np.isfinite(tau) & (tau <= best * (1 + 1e-14) + 1e-300)]
+            return int(i), best, fired
+    return None
+
+
+def _search_tail(sys: System, z: Array, width: float) -> tuple[float, IntArray] | None:
+    """Guard crossing in the last partial interval of a pulse piece."""
+    if sys.guards.shape[0] == 0 or width <= 0:
+        return None
+    gi = np.arange(sys.guards.shape[0])
+    tol = 1e-13 * (np.abs(sys.guards) @ np.abs(z))
+    tau = _first_roots(sys, z, width, gi, tol)
+    if np.any(np.isfinite(tau)):
+        best = float(np.nanmin(tau))
+        return best, gi[np.isfinite(tau) & (tau <= best * (1 + 1e-14) + 1e-300)]
+    return None
+
+
+def _collect(model: NonlinearModel, phases: list[Phase], events: list[tuple[float, str, str, str]],
+             n_samples: int, h: float, status: int, message: str) -> HybridResult:
+    n, m = len(model.bodies), len(model.elements)
+    nc = 3 * n + 2 * m
+    Y = np.full((nc, n_samples), np.nan)
+    state = np.zeros((m, n_samples), dtype=np.int8)
+    U = np.zeros((len(model.loads), n_samples))
+    for ph in phases:
+        if ph.count == 0:
+            continue
+        assert ph.system is not None and ph.block is not None and ph.config is not None
+        sl = slice(ph.first, ph.first + ph.count)
+        Y[:, sl] = ph.system.C @ ph.block.T
+        state[:, sl] = np.array(ph.config.modes, dtype=np.int8)[:, None]
+        U[:, sl] = ph.system.loads @ ph.block.T
+    if status == 0 and not np.all(np.isfinite(Y)):
+        status, message = -1, "response is not finite"
+    return HybridResult(
+        model=model, t=np.arange(n_samples, dtype=float) * h,
+        displacement=Y[:n], velocity=Y[n:2 * n], acceleration=Y[2 * n:3 * n],
+        deformation=Y[3 * n:3 * n + m], force=Y[3 * n + m:], state=state, applied_force=U,
+        status=status, message=message, phases=phases, events=events)
+
+
+def _elastic_energy(model: NonlinearModel, cfg: Config, sys: System, Z: Array) -> Array:
+    """Recoverable energy of every element at states ``Z`` (Na, k), shape (m, k)."""
+    n = len(model.bodies)
+    out = np.zeros((len(model.elements), Z.shape[1]))
+    for j, e in enumerate(model.elements):
+        md = cfg.modes[j]
+        if md == OPEN or md == LOCKED:
+            continue
+        if isinstance(e, Element):
+            out[j] = 0.5 * e.stiffness * (model.D[j] @ Z[:n]) ** 2
+        elif isinstance(e, Contact):
+            out[j] = 0.5 * e.stiffness * (model.D[j] @ Z[:n] - e.gap) ** 2
+        elif not e.rigid_unloading:
+            out[j] = 0.5 * (sys.spring[j] @ Z) ** 2 / e.unloading_stiffness
+    return out
+
+
+def _energy(res: HybridResult) -> EnergyHistory:
+    model = res.model
+    n, m, nl = len(model.bodies), len(model.elements), len(model.loads)
+    ns = res.t.size
+    kinetic = 0.5 * model.masses @ res.velocity**2
+    elastic = np.zeros((m, ns))
+    cum = np.zeros((2 * m + nl, ns))  # damper, plastic, load power integrals
+    carry = np.zeros(2 * m + nl)
+    body = {b: i for i, b in enumerate(model.body_names)}
+    prev_end: Array | None = None
+    initial = None
+    for ph in res.phases:
+        cfg, sys = ph.config, ph.system
+        assert cfg is not None and sys is not None and ph.z_start is not None and ph.z_end is not None
+        Na = sys.A.shape[0]
+        e_start = _elastic_energy(model, cfg, sys, ph.z_start[:, None])[:, 0]
+        if initial is None:
+            initial = float(0.5 * model.masses @ ph.z_start[n:2 * n] ** 2 + e_start.sum())
+        if prev_end is not None:
+            carry[:m] += prev_end - e_start  # stored energy lost at a switch goes to the element's damper
+        # integrands (alpha . z)(beta . z) * gamma
+        alpha, beta, gamma = [], [], []
+        for j, e in enumerate(model.elements):
+            dv = np.zeros(Na)
+            dv[n:2 * n] = model.D[j]
+            md = cfg.modes[j]
+            closed = md not in (OPEN, LOCKED)
+            alpha.append(dv)
+            beta.append(dv)
+            gamma.append(e.damping if closed else 0.0)
+        for j, e in enumerate(model.elements):
+            dv = np.zeros(Na)
+            dv[n:2 * n] = model.D[j]
+            factor = 0.0
+            if isinstance(e, ElasticPlastic) and cfg.modes[j] in (ELASTIC, PLASTIC):
+                factor = 1.0 - e.slopes[cfg.segs[j]] / e.unloading_stiffness
+            alpha.append(sys.spring[j])
+            beta.append(dv)
+            gamma.append(factor)
+        for li, ld in enumerate(model.loads):
+            ev = np.zeros(Na)
+            ev[n + body[ld.body]] = 1.0
+            alpha.append(ev)
+            beta.append(sys.loads[li])
+            gamma.append(1.0)
+        Al, Be, Ga = np.array(alpha), np.array(beta), np.array(gamma)
+        # search points of the phase: start, grid, end; integrate interval by interval
+        ts = np.concatenate([[ph.start], ph.grid_t if ph.grid_t is not None else [], [ph.end]])
+        assert ph.grid_z is not None
+        Zs = np.column_stack([ph.z_start[:, None], ph.grid_z, ph.z_end[:, None]])
+        widths = np.diff(ts)
+        per = np.zeros((len(Ga), widths.size))
+        p = sys.series(float(widths.max(initial=0.0)))
+        for w in np.unique(widths):
+            if w <= 0:
+                continue
+            sel = np.nonzero(widths == w)[0]
+            taus = 0.5 * w * (1 + _GL_X)
+            coef = taus[:, None] ** np.arange(p + 1.0)[None, :]
+            Phi = np.tensordot(coef, sys.ak[:p + 1], axes=(1, 0))  # (g, Na, Na)
+            Zg = Phi @ Zs[:, sel]  # (g, Na, k)
+            vals = (Al @ Zg) * (Be @ Zg) * Ga[None, :, None]  # (g, nq, k)
+            per[:, sel] = 0.5 * w * np.tensordot(_GL_W, vals, axes=(0, 0))
+        csum = carry[:, None] + np.concatenate([np.zeros((len(Ga), 1)), np.cumsum(per, axis=1)], axis=1)
+        if ph.count:
+            assert ph.grid_t is not None and ph.block is not None
+            # output samples sit on search points (or at the start / the final end)
+            out_times = res.t[ph.first:ph.first + ph.count]
+            idx = np.searchsorted(ts, out_times - 1e-12 * np.maximum(1.0, out_times))
+            idx = np.clip(idx, 0, ts.size - 1)
+            cum[:, ph.first:ph.first + ph.count] = csum[:, idx]
+            elastic[:, ph.first:ph.first + ph.count] = _elastic_energy(model, cfg, sys, ph.block.T)
+        carry = csum[:, -1]
+        prev_end = _elastic_energy(model, cfg, sys, ph.z_end[:, None])[:, 0]
+    names = model.element_names
+    return EnergyHistory(
+        kinetic=kinetic,
+        elastic={e: elastic[j] for j, e in enumerate(names)},
+        dissipated={e: cum[j] for j, e in enumerate(names)},
+        external_work=cum[2 * m:].sum(axis=0) if nl else np.zeros(ns),
+        initial=float(initial or 0.0),
+        plastic={e: cum[m + j] for j, e in enumerate(names)},
+    )
+
+
+def _impact(res: HybridResult) -> ImpactMetrics | None:
+    model = res.model
+    bar = model.barrier_elements
+    if not bar or not res.success:
+        return None
+    n = len(model.bodies)
+    ref = model.reference_body
+    assert ref is not None
+    i = model.body_names.index(ref)
+    t_contact, x_c, v_c, t_sep, v_sep = None, 0.0, 0.0, None, None
+    for ph in res.phases:
+        assert ph.config is not None and ph.z_start is not None
+        closed = any(ph.config.modes[j] != OPEN for j in bar)
+        if t_contact is None and closed:
+            t_contact, x_c, v_c = ph.start, float(ph.z_start[i]), float(ph.z_start[n + i])
+        elif t_contact is not None and not closed and t_sep is None:
+            t_sep, v_sep = ph.start, float(ph.z_start[n + i])
+    if t_contact is None:
+        return None
+    if "peaks" in res.__dict__:
+        lo = res.peaks.min[f"{ref}.displacement"]
+    else:
+        lo = res.extrema([f"{ref}.displacement"])[1][f"{ref}.displacement"]
+    rebound = v_sep if v_sep is not None else float(res.velocity[i, -1])
+    speed = -v_c
+    return ImpactMetrics(
+        reference_body=ref, impact_speed=speed, time_of_contact=t_contact,
+        dynamic_crush=x_c - lo.value, time_of_dynamic_crush=lo.time, time_of_separation=t_sep,
+        rebound_velocity=rebound, coefficient_of_restitution=rebound / speed if speed > 0 else math.nan)
