@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 # physical bounds keep every derived quantity (k/m, c/m, grids) finite in double precision
 Mass = Annotated[float, Field(ge=1e-6, le=1e9, allow_inf_nan=False)]
@@ -15,6 +17,7 @@ Duration = Annotated[float, Field(ge=1e-6, le=3600.0, allow_inf_nan=False)]
 Force = Annotated[float, Field(ge=-1e10, le=1e10, allow_inf_nan=False)]
 Speed = Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)]
 Time = Annotated[float, Field(ge=0, le=3600.0, allow_inf_nan=False)]
+Name = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_\-]+$")]
 PulseKind = Literal["half_sine", "haversine", "triangular", "rectangular", "tabulated"]
 
 
@@ -60,8 +63,19 @@ class Vehicle(Strict):
 
 
 class Impact(Strict):
-    """The force pulse on the bumper beam and the initial velocity of every body."""
+    """How the crash is driven: a force pulse (the paper's, default) or a rigid-barrier impact."""
 
+    kind: Literal["force_pulse", "rigid_barrier"] = Field(
+        "force_pulse", description="'force_pulse': a force history on one body (bumper_beam, or impact.body of a "
+                                   "free model); 'rigid_barrier': every body starts at impact.speed toward a rigid "
+                                   "wall, met through the model's elements whose front is 'barrier'")
+    speed: Annotated[float, Field(gt=0, le=1e3, allow_inf_nan=False)] | None = Field(
+        None, description="Impact speed toward the barrier [m/s] (rigid_barrier only; required there)")
+    body: Name | None = Field(None, description="Body the force pulse acts on (free models; default the first "
+                                                "body)")
+    reference_body: Name | None = Field(
+        None, description="Body whose approach to the barrier is the dynamic crush (default 'chassis' if present, "
+                          "else the heaviest body)")
     pulse: PulseKind = Field("half_sine", description="Pulse shape")
     peak_force: Force = Field(72_000.0, description="Peak force F [N] (ignored for tabulated)")
     duration: Duration = Field(0.2, description="Pulse duration T [s]; the force is zero from T on (ignored for "
@@ -73,6 +87,16 @@ class Impact(Strict):
 
     @model_validator(mode="after")
     def _samples_for_tabulated(self) -> Impact:
+        if self.kind == "rigid_barrier":
+            pulse_fields = ("pulse", "peak_force", "duration", "samples", "initial_velocity", "body")
+            extra = [f for f in pulse_fields if getattr(self, f) != type(self).model_fields[f].default]
+            if extra:
+                raise ValueError(f"{', '.join(extra)} only apply to kind 'force_pulse'")
+            if self.speed is None:
+                raise ValueError("a rigid_barrier impact needs a speed [m/s]")
+            return self
+        if self.speed is not None:
+            raise ValueError("speed only applies to kind 'rigid_barrier'")
         if self.pulse == "tabulated":
             if not self.samples or len(self.samples) < 2:
                 raise ValueError("a tabulated pulse needs at least two samples")
@@ -82,6 +106,148 @@ class Impact(Strict):
         elif self.samples is not None:
             raise ValueError("samples are only allowed with pulse 'tabulated'")
         return self
+
+
+Deformation = Annotated[float, Field(ge=0, le=100.0, allow_inf_nan=False)]
+CrushForce = Annotated[float, Field(ge=0, le=1e10, allow_inf_nan=False)]
+
+
+class BodySpec(Strict):
+    """A rigid lumped mass of a free model."""
+
+    name: Name = Field(description="Unique body name ('ground' and 'barrier' are reserved)")
+    mass: Mass = Field(description="Mass [kg]")
+
+
+class _ElementBase(Strict):
+    name: Name = Field(description="Unique element name")
+    front: Name = Field(description="Front end: a body name or 'barrier' (the rigid wall)")
+    rear: Name = Field(description="Rear end: a body name or 'ground' (fixed behind)")
+    damping: Damping = Field(0.0, description="Parallel dashpot [N s/m]")
+
+
+class LinearSpec(_ElementBase):
+    """Linear spring and dashpot: F = k d + c d' (tension allowed)."""
+
+    law: Literal["linear"] = "linear"
+    stiffness: Stiffness = Field(description="Spring rate k [N/m]")
+
+
+class ElasticPlasticSpec(_ElementBase):
+    """Crush element: loading curve, unloading/reloading along unloading_stiffness, no tension, permanent set."""
+
+    law: Literal["elastic_plastic"] = "elastic_plastic"
+    stiffness: Annotated[float, Field(gt=0, le=1e12, allow_inf_nan=False)] | None = Field(
+        None, description="Initial loading stiffness [N/m] (bilinear form; or give curve)")
+    yield_force: Annotated[float, Field(gt=0, le=1e10, allow_inf_nan=False)] | None = Field(
+        None, description="Force at which the bilinear curve yields [N]; omitted: no yield")
+    hardening_stiffness: Stiffness = Field(0.0, description="Slope after yield [N/m]")
+    curve: list[tuple[Deformation, CrushForce]] | None = Field(
+        None, min_length=2, max_length=1000,
+        description="Loading curve as [deformation m, force N] points from deformation 0, linear between points, "
+                    "the last segment extended; a first force > 0 is a rigid-plastic onset (needs rigid "
+                    "unloading)")
+    unloading_stiffness: Annotated[float, Field(gt=0, le=1e12, allow_inf_nan=False)] | Literal["rigid"] = Field(
+        description="Unloading and reloading slope [N/m], >= every loading slope; 'rigid' for no spring-back")
+
+
+class ContactSpec(_ElementBase):
+    """Unilateral contact: F = max(0, k (d - gap) + c d') while closed; opens when its force reaches zero."""
+
+    law: Literal["contact"] = "contact"
+    stiffness: Stiffness = Field(description="Contact stiffness k [N/m]")
+    gap: Deformation = Field(0.0, description="Initial clearance [m]")
+
+
+ElementSpec = Annotated[LinearSpec | ElasticPlasticSpec | ContactSpec, Field(discriminator="law")]
+
+
+def _field_error(loc: tuple[str | int, ...], code: str, message: str, value: Any) -> InitErrorDetails:
+    return InitErrorDetails(type=PydanticCustomError(code, message), loc=loc, input=value)
+
+
+class ModelSpec(Strict):
+    """A free topology: named bodies joined by elements (to each other, to 'ground' or to the 'barrier')."""
+
+    bodies: list[BodySpec] = Field(min_length=1, max_length=100, description="Bodies, front to rear")
+    elements: list[ElementSpec] = Field(default_factory=list, max_length=400, description="Elements")
+
+    @model_validator(mode="after")
+    def _topology(self) -> ModelSpec:
+        errors: list[InitErrorDetails] = []
+        names: dict[str, int] = {}
+        for i, b in enumerate(self.bodies):
+            if b.name in ("ground", "barrier"):
+                errors.append(_field_error(("bodies", i, "name"), "reserved_name", "'ground' and 'barrier' are "
+                                           "reserved", b.name))
+            elif b.name in names:
+                errors.append(_field_error(("bodies", i, "name"), "duplicate_name", "duplicate body name", b.name))
+            names.setdefault(b.name, i)
+        seen: set[str] = set()
+        parent = {b.name: b.name for b in self.bodies} | {"world": "world"}
+
+        def root(x: str) -> str:
+            while parent[x] != x:
+                parent[x] = parent[parent[x]]
+                x = parent[x]
+            return x
+
+        for i, e in enumerate(self.elements):
+            if e.name in seen:
+                errors.append(_field_error(("elements", i, "name"), "duplicate_name", "duplicate element name",
+                                           e.name))
+            seen.add(e.name)
+            ok = True
+            for end, fixed_ok, other in (("front", "barrier", "ground"), ("rear", "ground", "barrier")):
+                v = getattr(e, end)
+                if v == other:
+                    errors.append(_field_error(("elements", i, end), "misplaced_fixed_point",
+                                               f"'{other}' cannot be the {end} end", v))
+                    ok = False
+                elif v != fixed_ok and v not in names:
+                    errors.append(_field_error(("elements", i, end), "dangling_name", "no body of that name", v))
+                    ok = False
+            if e.front == e.rear:
+                errors.append(_field_error(("elements", i, "rear"), "self_reference", "an element cannot join a "
+                                           "body to itself", e.rear))
+                ok = False
+            if ok:
+                try:
+                    to_solver_element(e)
+                except ValueError as exc:
+                    errors.append(_field_error(("elements", i), "invalid_law", str(exc).replace("{", "(")
+                                               .replace("}", ")"), e.name))
+                fa = "world" if e.front == "barrier" else e.front
+                fb = "world" if e.rear == "ground" else e.rear
+                parent[root(fa)] = root(fb)
+        if not errors and len(self.bodies) > 1:
+            roots = {root(b.name) for b in self.bodies}
+            if len(roots) > 1:
+                main = root(self.bodies[0].name)
+                for i, b in enumerate(self.bodies):
+                    if root(b.name) != main:
+                        errors.append(_field_error(("bodies", i, "name"), "disconnected",
+                                                   "body is not connected to the rest of the model", b.name))
+        if errors:
+            raise ValidationError.from_exception_data("ModelSpec", errors)
+        return self
+
+
+def to_solver_element(e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Any:
+    """The solver element of a spec (raises ValueError on an invalid law)."""
+    from solver import Contact, ElasticPlastic, Element
+
+    if isinstance(e, LinearSpec):
+        return Element(e.name, e.front, e.rear, e.stiffness, e.damping)
+    if isinstance(e, ContactSpec):
+        return Contact(e.name, e.front, e.rear, e.stiffness, e.damping, e.gap)
+    ku = math.inf if e.unloading_stiffness == "rigid" else float(e.unloading_stiffness)
+    if e.curve is not None and (e.stiffness is not None or e.yield_force is not None):
+        raise ValueError("give either curve or stiffness/yield_force, not both")
+    return ElasticPlastic(e.name, e.front, e.rear, stiffness=e.stiffness, yield_force=e.yield_force,
+                          hardening_stiffness=e.hardening_stiffness,
+                          curve=tuple((float(d), float(f)) for d, f in e.curve) if e.curve is not None else None,
+                          unloading_stiffness=ku, damping=e.damping)
 
 
 class SimulationSpec(Strict):
@@ -114,9 +280,35 @@ class Scenario(Strict):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [PAPER_EXAMPLE]})
 
     name: str = Field("unnamed", max_length=200, description="Free label")
-    vehicle: Vehicle = Field(default_factory=Vehicle)
+    vehicle: Vehicle | None = Field(None, description="The paper's four-mass model (default when no model is given)")
+    model: ModelSpec | None = Field(None, description="A free topology instead of the four-mass vehicle")
     impact: Impact = Field(default_factory=Impact)
     simulation: SimulationSpec = Field(default_factory=SimulationSpec)
+
+    @model_validator(mode="after")
+    def _one_model(self) -> Scenario:
+        if self.model is not None and self.vehicle is not None:
+            raise ValueError("give either vehicle or model, not both")
+        errors: list[InitErrorDetails] = []
+        imp = self.impact
+        names = [b.name for b in self.model.bodies] if self.model is not None else [
+            "bumper_beam", "crash_box_left", "crash_box_right", "chassis"]
+        for key in ("body", "reference_body"):
+            v = getattr(imp, key)
+            if v is not None and v not in names:
+                errors.append(_field_error(("impact", key), "dangling_name", "no body of that name", v))
+        if imp.body is not None and self.model is None:
+            errors.append(_field_error(("impact", "body"), "not_applicable", "the four-mass vehicle is loaded "
+                                       "on its bumper_beam", imp.body))
+        if imp.kind == "rigid_barrier" and (self.model is None or not any(
+                e.front == "barrier" for e in self.model.elements)):
+            errors.append(_field_error(("impact", "kind"), "no_barrier_element", "a rigid_barrier impact needs a "
+                                       "model with an element whose front is 'barrier'", imp.kind))
+        if errors:
+            raise ValidationError.from_exception_data("Scenario", errors)
+        if self.model is None and self.vehicle is None:
+            self.vehicle = Vehicle()
+        return self
 
 
 class Problem(BaseModel):

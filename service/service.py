@@ -48,6 +48,7 @@ def check_limits(scenario: Scenario, settings: Settings) -> None:
 def create_simulation(*, session: Session, settings: Settings, scenario: Scenario,
                       idempotency_key: str | None) -> tuple[Simulation, bool]:
     """Insert the job row (or find the idempotent twin); returns (simulation, needs_dispatch)."""
+    idempotency_key = idempotency_key or None  # an empty header is no key
     check_limits(scenario, settings)
     digest = canonical_hash(scenario)
     body_hash = hashlib.sha256((digest + "|" + scenario.name).encode()).hexdigest()
