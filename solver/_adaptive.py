@@ -95,6 +95,58 @@ class _Laws:
             F[self.locked] = lam
         return F, self.minv * f
 
+    def guard_functions(self) -> list[Callable[[float, Array, Array], float]]:
+        """One cheap function per guard, in the order of :meth:`guards`."""
+        fns: list[Callable[[float, Array, Array], float]] = []
+        for j, e in enumerate(self.model.elements):
+            Dj = self.D[j]
+            md, clip = self.cfg.modes[j], self.cfg.clip[j]
+
+            def d(t: float, x: Array, v: Array, Dj: Array = Dj) -> float:
+                return float(Dj @ x)
+
+            def dd(t: float, x: Array, v: Array, Dj: Array = Dj) -> float:
+                return float(Dj @ v)
+
+            def lam(t: float, x: Array, v: Array, j: int = j) -> float:
+                return float(self.forces(t, x, v)[0][j])
+
+            if isinstance(e, Contact):
+                k, c, gap = e.stiffness, e.damping, e.gap
+                if md == OPEN and clip:
+                    fns += [lambda t, x, v, d=d, dd=dd, k=k, c=c, gap=gap: k * (d(t, x, v) - gap) + c * dd(t, x, v),
+                            lambda t, x, v, d=d, gap=gap: gap - d(t, x, v)]
+                elif md == OPEN:
+                    fns.append(lambda t, x, v, d=d, gap=gap: d(t, x, v) - gap)
+                else:
+                    fns.append(lambda t, x, v, d=d, dd=dd, k=k, c=c, gap=gap:
+                               -(k * (d(t, x, v) - gap) + c * dd(t, x, v)))
+            elif isinstance(e, ElasticPlastic):
+                dm, ku, c = self.cfg.dmax[j], e.unloading_stiffness, e.damping
+                if md in (ELASTIC, PLASTIC):
+                    if self.cfg.segs[j] + 1 < len(e.points):
+                        nxt = e.points[self.cfg.segs[j] + 1]
+                        fns.append(lambda t, x, v, d=d, nxt=nxt: d(t, x, v) - nxt)
+                    fns.append(lambda t, x, v, dd=dd: -dd(t, x, v))
+                elif md == UNLOADING:
+                    fb = e.backbone(dm)
+                    fns += [lambda t, x, v, d=d, dm=dm: d(t, x, v) - dm,
+                            lambda t, x, v, d=d, dd=dd, fb=fb, ku=ku, dm=dm, c=c:
+                            -(fb + ku * (d(t, x, v) - dm) + c * dd(t, x, v))]
+                elif md == LOCKED:
+                    fb = e.backbone(dm)
+                    fns += [lambda t, x, v, lam=lam, fb=fb: lam(t, x, v) - fb,
+                            lambda t, x, v, lam=lam: -lam(t, x, v)]
+                elif clip:
+                    fb, ps = e.backbone(dm), e.permanent_set(dm)
+                    fns += [lambda t, x, v, d=d, dd=dd, fb=fb, ku=ku, dm=dm, c=c:
+                            fb + ku * (d(t, x, v) - dm) + c * dd(t, x, v),
+                            lambda t, x, v, d=d, ps=ps: ps - d(t, x, v)]
+                else:
+                    ps = e.permanent_set(dm)
+                    fns.append(lambda t, x, v, d=d, ps=ps: d(t, x, v) - ps)
+        return fns
+
     def guards(self, t: float, x: Array, v: Array) -> list[float]:
         """Switching functions in the order of :func:`solver._hybrid.assemble`'s guards."""
         F, _ = self.forces(t, x, v)
@@ -140,7 +192,7 @@ def _exo_state(ex: ExoPiece, s: float) -> Array:
 
 
 def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: float, *,
-                      method: str = "DOP853", rtol: float = 1e-12, atol: float = 1e-14,
+                      method: str = "DOP853", rtol: float = 1e-12, atol: float | None = 1e-14,
                       max_events: int = 10_000) -> AdaptiveResult:
     """Integrate a piecewise-linear network with ``solve_ivp`` and terminal event functions.
 
@@ -151,7 +203,8 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
         Output grid ``0, h, ..., end_time`` [s].
     method, rtol, atol
         Passed to :func:`scipy.integrate.solve_ivp`; ``atol`` is scaled per state by the initial
-        speed (velocities) and the speed times ``end_time`` (displacements).
+        speed (velocities) and the speed times ``end_time`` (displacements); None is solve_ivp's
+        default (1e-6 on every state).
 
     Returns
     -------
@@ -163,7 +216,8 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
     n, m = len(model.bodies), len(model.elements)
     exos = exo_pieces(model.loads, end_time)
     vscale = max(1.0, float(np.max(np.abs(model.v0))))
-    atol_vec = np.concatenate([np.full(n, atol * vscale * end_time), np.full(n, atol * vscale)])
+    atol_vec = np.full(2 * n, 1e-6) if atol is None else np.concatenate(
+        [np.full(n, atol * vscale * end_time), np.full(n, atol * vscale)])
     Y = np.full((2 * n, ns), np.nan)
     state = np.zeros((m, ns), dtype=np.int8)
     cfg = initial_config(model)
@@ -204,15 +258,17 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
                 _, acc = laws.forces(tt, yy[:n], yy[n:])
                 return np.concatenate([yy[n:], acc])
 
-            ng = len(laws.guards(t, y[:n], y[n:]))
+            gfns = laws.guard_functions()
+            ng = len(gfns)
             # a guard fires once it exceeds a hysteresis of 1e-10 of its scale, so that an event just
             # located does not fire again from the rounding of its own root
             sysm = cache[(cfg.key(), id(ex))]
             eps = 1e-10 * (np.abs(sysm.guards) @ np.abs(z))  # type: ignore[attr-defined]
             fns = []
             for g in range(ng):
-                def fn(tt: float, yy: Array, g: int = g, laws: _Laws = laws, eps: Array = eps) -> float:
-                    return laws.guards(tt, yy[:n], yy[n:])[g] - eps[g]
+                def fn(tt: float, yy: Array, gf: Callable[[float, Array, Array], float] = gfns[g],
+                       e: float = float(eps[g])) -> float:
+                    return gf(tt, yy[:n], yy[n:]) - e
                 fn.terminal = True  # type: ignore[attr-defined]
                 fn.direction = 1.0  # type: ignore[attr-defined]
                 fns.append(fn)

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from ._crush import (
@@ -45,8 +44,9 @@ from ._simulate import (
 Array = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 MAX_SEARCH_SAMPLES = 4_000_000
-CHUNK = 64
+CHUNK = 128
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(12)
+_SIG = np.arange(1, 17) / 16.0
 
 
 @dataclass
@@ -72,16 +72,29 @@ def _degree(x: float) -> int:
     return next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(x) - math.lgamma(q + 1) < -41.0), TAYLOR_DEGREE)
 
 
+def _powers(x: float, p: int) -> Array:
+    return np.asarray(x ** np.arange(p + 1.0))
+
+
+@functools.lru_cache(maxsize=64)
+def _sample_powers(p: int) -> Array:
+    """``sigma_i ** k`` for the 16 bracketing samples sigma = 1/16 .. 1, shape (16, p+1)."""
+    return np.asarray(_SIG[:, None] ** np.arange(p + 1.0)[None, :])
+
+
 @dataclass
 class System:
     """The affine system of one configuration on one pulse interval."""
 
     A: Array  # (Na, Na) on z = [x, v, w, 1]
-    C: Array  # channel rows: x, v, a, deformation, force
+    force: Array  # (m, Na) element forces
     guards: Array  # (n_guards, Na); an event is a guard becoming > 0
     tags: list[tuple[int, str]]  # (element, transition) per guard
-    spring: Array  # (m, Na) spring part of each element force (no damper)
     loads: Array  # (n_loads, Na) applied forces
+    D: Array  # deformation map (m, n)
+    locked: tuple[int, ...] = ()
+    n_bodies: int = 0
+    lin: LinearPart | None = None
     hs: float = 0.0
     powers: list[Array] = field(default_factory=list)
     ak: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # A^k / k!
@@ -89,10 +102,53 @@ class System:
     _spectrum: tuple[float, float] | None = None
 
     def _spec(self) -> tuple[float, float]:
+        if self._spectrum is None and self.lin is not None and self.lin.spectrum is not None:
+            self._spectrum = self.lin.spectrum
         if self._spectrum is None:
-            eig = np.linalg.eigvals(self.A)
-            self._spectrum = (float(np.max(np.abs(eig))), float(np.max(np.abs(eig.imag))))
+            # Gershgorin bounds on the acceleration block: |omega|^2 <= row sums of |M^-1 K|, decay rates
+            # <= row sums of |M^-1 C|; the pulse exosystem adds its own frequencies
+            n = self.n_bodies
+            acc = self.A[n:2 * n]
+            w2 = float(np.max(np.abs(acc[:, :n]).sum(axis=1), initial=0.0))
+            cr = float(np.max(np.abs(acc[:, n:2 * n]).sum(axis=1), initial=0.0))
+            wx = float(np.max(np.abs(self.A[2 * n:-1, 2 * n:-1]), initial=0.0))
+            w = max(math.sqrt(w2) + 0.5 * cr, wx)
+            self._spectrum = (max(w, cr), w)
+            if self.lin is not None:
+                self.lin.spectrum = self._spectrum
         return self._spectrum
+
+    @functools.cached_property
+    def C(self) -> Array:
+        """Channel rows: displacement, velocity, acceleration, deformation, force."""
+        n, m, Na = self.n_bodies, self.force.shape[0], self.A.shape[0]
+        C = np.zeros((3 * n + 2 * m, Na))
+        C[:2 * n, :2 * n] = np.eye(2 * n)
+        C[2 * n:3 * n] = self.A[n:2 * n]
+        C[3 * n:3 * n + m, :n] = self.D
+        C[3 * n + m:] = self.force
+        return C
+
+    @functools.cached_property
+    def spring(self) -> Array:
+        """Spring part of every element force (the damper removed); the constraint force when locked."""
+        n = self.n_bodies
+        sp = self.force.copy()
+        free = [j for j in range(sp.shape[0]) if j not in self.locked]
+        sp[free, n:2 * n] = 0.0
+        return sp
+
+    @functools.cached_property
+    def abs_A(self) -> Array:
+        return np.abs(self.A)
+
+    @functools.cached_property
+    def abs_guards(self) -> Array:
+        return np.abs(self.guards)
+
+    @functools.cached_property
+    def guards_A(self) -> Array:
+        return self.guards @ self.A
 
     @property
     def rho(self) -> float:
@@ -105,21 +161,37 @@ class System:
         return self._spec()[1]
 
     def series(self, width: float) -> int:
-        """Taylor degree exact to rounding over ``width``; fills ``ak`` and ``gk`` up to it."""
+        """Taylor degree exact to rounding over ``width``; fills ``ak`` and ``gk`` two terms beyond it."""
         p = _degree(self.rho * width)
-        if self.ak.shape[0] < p + 1:
-            mats = [np.eye(self.A.shape[0])]
-            for k in range(1, p + 1):
-                mats.append(mats[-1] @ self.A / k)
-            self.ak = np.array(mats)
+        if self.ak.shape[0] < p + 3:
+            if self.lin is not None:
+                # A = [[L, f], [0, 0]]: A^k / k! = [[L^k / k!, L^(k-1) f / k!], [0, 0]]
+                P = self.lin.powers(p + 3)
+                ak = P.copy()
+                f = self.A[:, -1]
+                ak[1:, :, -1] = (P[:-1] @ f) / np.arange(1.0, p + 3)[:, None]
+                self.ak = ak
+            else:
+                mats = [np.eye(self.A.shape[0])]
+                for k in range(1, p + 3):
+                    mats.append(mats[-1] @ self.A / k)
+                self.ak = np.array(mats)
             self.gk = self.ak.transpose(0, 2, 1) @ self.guards.T  # (p+1, Na, ng)
             self.gk = self.gk.transpose(0, 2, 1)
         return p
 
+    def propagator(self, tau: float) -> Array:
+        """``expm(A tau)`` for ``rho * tau <= 2`` from the series, with two extra terms as the margin for
+        the repeated products of the propagation."""
+        p = self.series(tau) + 2
+        Na = self.A.shape[0]
+        return np.asarray((_powers(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na))
+
     def state(self, z: Array, tau: float) -> Array:
         """``expm(A tau) @ z`` for ``0 <= tau <= hs`` from the series."""
         p = self.series(max(tau, self.hs))
-        return np.asarray(np.tensordot(tau ** np.arange(p + 1.0), self.ak[:p + 1], axes=1) @ z)
+        Na = z.size
+        return np.asarray((_powers(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na) @ z)
 
 
 @dataclass
@@ -147,38 +219,51 @@ def _coeffs(e: object, mode: int, seg: int, dmax: float) -> tuple[float, float, 
     return e.forces[seg] - e.slopes[seg] * e.points[seg], e.slopes[seg], e.damping
 
 
-def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> System:
-    """Augmented matrix, channel map and guards of a configuration."""
+@dataclass
+class LinearPart:
+    """What a configuration's system shares with every other one of the same modes: all but the constant column."""
+
+    A: Array  # augmented matrix without the constant (affine) column
+    force: Array  # element force rows without the constant column
+    lam_map: Array | None  # body force vector -> constraint forces of the locked elements
+    locked: tuple[int, ...]
+    spectrum: tuple[float, float] | None = None
+    P: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # L^k / k!
+
+    def powers(self, count: int) -> Array:
+        if self.P.shape[0] < count:
+            mats = np.empty((count, *self.A.shape))
+            mats[0] = np.eye(self.A.shape[0])
+            for k in range(1, count):
+                np.dot(mats[k - 1], self.A, out=mats[k])
+                mats[k] *= 1.0 / k
+            self.P = mats
+        return self.P[:count]
+
+
+def _linear_part(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> LinearPart:
     n, m = len(model.bodies), len(model.elements)
     q = ex.S.shape[0]
     Na = 2 * n + q + 1
-    one = Na - 1
     D = model.D
-    abc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j]) for j, e in enumerate(model.elements)]
-                   ).reshape(m, 3)
-    a, b, c = abc[:, 0], abc[:, 1], abc[:, 2]
-    locked = [j for j, md in enumerate(cfg.modes) if md == LOCKED]
-    # element force rows on z = [x, v, w, 1]: a + b D x + c D v
+    bc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[1:] for j, e in enumerate(model.elements)]
+                  ).reshape(m, 2)
+    locked = tuple(j for j, md in enumerate(cfg.modes) if md == LOCKED)
     force = np.zeros((m, Na))
-    force[:, :n] = b[:, None] * D
-    force[:, n:2 * n] = c[:, None] * D
-    force[:, one] = a
-    Fz = -D.T @ force  # body forces
-    loads = np.zeros((len(model.loads), Na))
+    force[:, :n] = bc[:, :1] * D
+    force[:, n:2 * n] = bc[:, 1:] * D
+    Fz = -D.T @ force
     if q:
         for li, ld in enumerate(model.loads):
             Fz[model.body_names.index(ld.body), 2 * n:2 * n + q] += ex.G[li]
-        loads[:, 2 * n:2 * n + q] = ex.G
     minv = 1.0 / model.masses
-    spring = force.copy()
-    spring[:, n:2 * n] = 0.0
+    lam_map = None
     if locked:
-        Gc = D[locked]
-        S = Gc @ (minv[:, None] * Gc.T)
-        lam = np.linalg.pinv(S) @ (Gc @ (minv[:, None] * Fz))
+        Gc = D[list(locked)]
+        lam_map = np.linalg.pinv(Gc @ (minv[:, None] * Gc.T)) @ (Gc * minv[None, :])
+        lam = lam_map @ Fz
         acc = minv[:, None] * (Fz - Gc.T @ lam)
-        force[locked] = lam
-        spring[locked] = lam
+        force[list(locked)] = lam
     else:
         acc = minv[:, None] * Fz
     A = np.zeros((Na, Na))
@@ -186,11 +271,40 @@ def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> System:
     A[n:2 * n] = acc
     if q:
         A[2 * n:2 * n + q, 2 * n:2 * n + q] = ex.S
-    C = np.zeros((3 * n + 2 * m, Na))
-    C[:2 * n, :2 * n] = np.eye(2 * n)
-    C[2 * n:3 * n] = acc
-    C[3 * n:3 * n + m, :n] = D
-    C[3 * n + m:] = force
+    return LinearPart(A, force, lam_map, locked)
+
+
+def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece,
+             cache: dict[tuple[object, ...], LinearPart] | None = None) -> System:
+    """Augmented matrix, channel map and guards of a configuration."""
+    n = len(model.bodies)
+    q = ex.S.shape[0]
+    Na = 2 * n + q + 1
+    one = Na - 1
+    D = model.D
+    key = ("linear", tuple(cfg.modes), tuple(cfg.segs), tuple(cfg.clip), id(ex))
+    lin = cache.get(key) if cache is not None else None
+    if lin is None:
+        lin = _linear_part(model, cfg, ex)
+        if cache is not None:
+            cache[key] = lin
+    a = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[0] for j, e in enumerate(model.elements)])
+    locked = list(lin.locked)
+    f_body = -D.T @ a  # constant body forces
+    minv = 1.0 / model.masses
+    force = lin.force.copy()
+    force[:, one] = a
+    A = lin.A.copy()
+    if locked:
+        assert lin.lam_map is not None
+        lam0 = lin.lam_map @ f_body
+        A[n:2 * n, one] = minv * (f_body - D[locked].T @ lam0)
+        force[locked, one] = lam0
+    else:
+        A[n:2 * n, one] = minv * f_body
+    loads = np.zeros((len(model.loads), Na))
+    if q:
+        loads[:, 2 * n:2 * n + q] = ex.G
     # every guard is  p*d + r*d' + s*1 + f*force  of one element
     spec: list[tuple[int, str, float, float, float, float]] = []
     for j, e in enumerate(model.elements):
@@ -227,7 +341,7 @@ def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> System:
         G[:, n:2 * n] = coef[:, 1:2] * D[js]
         G[:, one] = coef[:, 2]
         G += coef[:, 3:4] * force[js]
-    return System(A, C, G, [(g[0], g[1]) for g in spec], spring, loads)
+    return System(A, force, G, [(g[0], g[1]) for g in spec], loads, D, tuple(locked), n_bodies=n, lin=lin)
 
 
 def _loading(e: ElasticPlastic, dmax: float) -> tuple[int, int]:
@@ -292,15 +406,20 @@ def initial_config(model: NonlinearModel) -> Config:
 
 def _leading_sign(sys: System, z: Array) -> Array:
     """Sign of every guard just after the instant of state ``z`` (first significant derivative)."""
-    out = np.zeros(sys.guards.shape[0])
-    if out.size == 0:
-        return out
+    ng = sys.guards.shape[0]
+    if ng == 0:
+        return np.zeros(0)
+    g0 = sys.guards @ z
+    tol0 = 1e-12 * (sys.abs_guards @ np.abs(z)) + 1e-300
+    if np.all(g0 < -tol0):
+        return -np.ones(ng)
+    out = np.zeros(ng)
     v, s = z.copy(), np.abs(z)
-    absA, absG = np.abs(sys.A), np.abs(sys.guards)
-    undecided = np.ones(out.size, dtype=bool)
-    for _ in range(4):
-        val, scale = sys.guards @ v, absG @ s
-        sig = undecided & (np.abs(val) > 1e-12 * scale + 1e-300)
+    absA, absG = sys.abs_A, sys.abs_guards
+    undecided = np.ones(ng, dtype=bool)
+    for k in range(4):
+        val, scale = (g0, tol0) if k == 0 else (sys.guards @ v, 1e-12 * (absG @ s) + 1e-300)
+        sig = undecided & (np.abs(val) > scale)
         out[sig] = np.sign(val[sig])
         undecided &= ~sig
         if not undecided.any():
@@ -315,7 +434,7 @@ def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
     for _ in range(4 * len(model.elements) + 8):
         key = (cfg.key(), id(ex))
         if key not in cache:
-            cache[key] = assemble(model, cfg, ex)
+            cache[key] = assemble(model, cfg, ex, cache)  # type: ignore[arg-type]
         sys = cache[key]
         fire = np.nonzero(_leading_sign(sys, z) > 0)[0]
         if fire.size == 0:
@@ -330,15 +449,12 @@ def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
     raise RuntimeError("element modes did not settle")
 
 
-_SIG = np.arange(1, 17) / 16.0
-
-
 def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) -> Array:
     """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series."""
     p = sys.series(width)
-    cy = (sys.gk[:p + 1, gi, :] @ z) * width ** np.arange(p + 1.0)[:, None]  # in sigma = tau / width, (p+1, ng)
+    cy = (sys.gk[:p + 1, gi, :] @ z) * _powers(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
     cy[0] -= tol
-    vals = (_SIG[:, None] ** np.arange(p + 1.0)[None, :]) @ cy  # (16, ng)
+    vals = _sample_powers(p) @ cy  # (16, ng)
     out = np.full(gi.size, np.nan)
     for g in np.nonzero((vals > 0).any(axis=0))[0]:
         c = cy[::-1, g].tolist()  # highest degree first, for Horner
@@ -565,7 +681,8 @@ def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: flo
     r = min(r, max(1, MAX_SEARCH_SAMPLES // n_samples))
     hs = h / r
     if not sys.powers or sys.hs != hs:
-        sys.powers = [np.asarray(sla.expm(A * hs)).T.copy()]
+        sys.hs = hs
+        sys.powers = [sys.propagator(hs).T.copy()]
         sys.hs = hs
     j = math.ceil(t / hs - 1e-9)
     if j * hs < t:
@@ -617,18 +734,22 @@ def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: flo
                 t_end, z_end, fired = t_prev + tau2, sys.state(z_prev, tau2), gi
             else:
                 z_end = z_prev if tau <= 0 else sys.state(z_prev, tau)
-    grid_t = np.concatenate(tl) if tl else np.zeros(0)
-    grid_z = np.concatenate(zl) if zl else np.zeros((0, z.size))
+    j_first = math.ceil(t / hs - 1e-9)
+    if j_first * hs < t:
+        j_first += 1
+    grid_t = (tl[0] if len(tl) == 1 else np.concatenate(tl)) if tl else np.zeros(0)
+    grid_z = (zl[0] if len(zl) == 1 else np.concatenate(zl)) if zl else np.zeros((0, z.size))
     if t_final is not None and fired is None and grid_t.size:
         grid_t, grid_z = grid_t[:-1], grid_z[:-1]  # the final sample is the phase end
-    inside = (grid_t > t) & (grid_t < t_end)
+    skip = 1 if grid_t.size and grid_t[0] <= t else 0  # a grid point at the phase start
     ph = Phase(start=t, end=t_end, A=A, w0=np.zeros(0), G=np.zeros((0, 0)), config=cfg, system=sys,
-               grid_t=grid_t[inside], grid_z=np.ascontiguousarray(grid_z[inside].T),
-               z_start=z, z_end=z_end)
-    # output samples: grid indices that are multiples of r, in [t, t_end) (the final one inclusive)
-    idx = np.rint(grid_t / hs).astype(np.int64)
-    keep = (idx % r == 0) & (grid_t >= t) & (grid_t < t_end)
-    out_t, out_z = grid_t[keep], grid_z[keep]
+               grid_t=grid_t[skip:], grid_z=grid_z[skip:].T, z_start=z, z_end=z_end)
+    # output samples: grid indices that are multiples of r (the final one inclusive)
+    if r == 1:
+        out_t, out_z = grid_t, grid_z
+    else:
+        keep = (np.arange(j_first, j_first + grid_t.size) % r) == 0
+        out_t, out_z = grid_t[keep], grid_z[keep]
     if t_final is not None and fired is None:
         out_t = np.append(out_t, t_end)
         out_z = np.vstack([out_z, z_end[None, :]])
@@ -645,20 +766,23 @@ def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
         return None
     S = np.vstack([z_prev[None, :], blk])
     Y = S @ sys.guards.T
-    Yd = S @ (sys.guards @ sys.A).T
-    tol = 1e-13 * (np.abs(S) @ np.abs(sys.guards).T).max(axis=0)
-    cand = (Y[1:] > tol) | ((Yd[:-1] > 0) & (Yd[1:] < 0))
-    rows = np.nonzero(cand.any(axis=1))[0]
+    Yd = S @ sys.guards_A.T
+    tol = 1e-13 * (sys.abs_guards @ np.abs(S).max(axis=0))
     ts = np.concatenate([[t_prev], times])
+    dt = np.diff(ts)[:, None]
+    # a crossing at the right end, or a maximum inside that a concave arc can lift above the threshold
+    cand = (Y[1:] > tol) | ((Yd[:-1] > 0) & (Yd[1:] < 0) & (Y[:-1] + dt * Yd[:-1] > tol))
+    rows = np.nonzero(cand.any(axis=1))[0]
     for i in rows:
         width = float(ts[i + 1] - ts[i])
         if width <= 0:
             continue
-        gi = np.nonzero(cand[i])[0]
+        # with the candidates, guards within rounding of crossing too (a symmetric twin)
+        gi = np.nonzero(cand[i] | (Y[i + 1] > -1e4 * tol))[0]
         tau = _first_roots(sys, S[i], width, gi, tol[gi])
         if np.any(np.isfinite(tau)):
             best = float(np.nanmin(tau))
-            fired = gi[np.isfinite(tau) & (tau <= best * (1 + 1e-14) + 1e-300)]
+            fired = gi[np.isfinite(tau) & (tau <= best + 1e-12 * width)]
             return int(i), best, fired
     return None
 
@@ -672,7 +796,7 @@ def _search_tail(sys: System, z: Array, width: float) -> tuple[float, IntArray] 
     tau = _first_roots(sys, z, width, gi, tol)
     if np.any(np.isfinite(tau)):
         best = float(np.nanmin(tau))
-        return best, gi[np.isfinite(tau) & (tau <= best * (1 + 1e-14) + 1e-300)]
+        return best, gi[np.isfinite(tau) & (tau <= best + 1e-12 * width)]
     return None
 
 
@@ -802,6 +926,39 @@ def _energy(res: HybridResult) -> EnergyHistory:
     )
 
 
+def _minimum(res: HybridResult, i: int) -> Extremum:
+    """Exact minimum of body ``i``'s displacement: at a velocity zero crossing upward, or an end of the run."""
+    n = len(res.model.bodies)
+    best = Extremum(float(res.displacement[i, 0]), 0.0)
+    if float(res.displacement[i, -1]) < best.value:
+        best = Extremum(float(res.displacement[i, -1]), float(res.t[-1]))
+    for ph in res.phases:
+        sys = ph.system
+        assert ph.z_start is not None and ph.z_end is not None and ph.grid_z is not None and sys is not None
+        assert ph.grid_t is not None
+        Z = np.column_stack([ph.z_start, ph.grid_z, ph.z_end])
+        ts = np.concatenate([[ph.start], ph.grid_t, [ph.end]])
+        v = Z[n + i]
+        for k in np.nonzero((v[:-1] < 0) & (v[1:] >= 0) & (np.diff(ts) > 0))[0]:
+            z0, lo, hi = Z[:, k], 0.0, float(ts[k + 1] - ts[k])
+            tau = hi * v[k] / (v[k] - v[k + 1])
+            for _ in range(60):
+                z = sys.state(z0, tau)
+                f, df = z[n + i], float(sys.A[n + i] @ z)
+                lo, hi = (tau, hi) if f < 0 else (lo, tau)
+                new = tau - f / df if df != 0 else 0.5 * (lo + hi)
+                if not lo <= new <= hi:
+                    new = 0.5 * (lo + hi)
+                done = abs(new - tau) <= 1e-15 * max(hi, 1e-300)
+                tau = new
+                if done:
+                    break
+            x = float(sys.state(z0, tau)[i])
+            if x < best.value:
+                best = Extremum(x, float(ts[k] + tau))
+    return best
+
+
 def _impact(res: HybridResult) -> ImpactMetrics | None:
     model = res.model
     bar = model.barrier_elements
@@ -818,13 +975,13 @@ def _impact(res: HybridResult) -> ImpactMetrics | None:
         if t_contact is None and closed:
             t_contact, x_c, v_c = ph.start, float(ph.z_start[i]), float(ph.z_start[n + i])
         elif t_contact is not None and not closed and t_sep is None:
-            t_sep, v_sep = ph.start, float(ph.z_start[n + i])
+            t_sep, v_sep = float(ph.start), float(ph.z_start[n + i])
     if t_contact is None:
         return None
     if "peaks" in res.__dict__:
         lo = res.peaks.min[f"{ref}.displacement"]
     else:
-        lo = res.extrema([f"{ref}.displacement"])[1][f"{ref}.displacement"]
+        lo = _minimum(res, i)
     rebound = v_sep if v_sep is not None else float(res.velocity[i, -1])
     speed = -v_c
     return ImpactMetrics(

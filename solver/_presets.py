@@ -113,11 +113,11 @@ def camry_sdof(speed: float | None = None) -> NonlinearModel:
 #: ``barrier-four-mass`` masses [kg]: a mid-size car's chassis and cabin, a steel bumper beam, two crash boxes.
 BARRIER_MASSES = {"bumper_beam": 8.0, "crash_box_left": 4.0, "crash_box_right": 4.0, "chassis": 1500.0}
 #: Backbone curves (deformation [m], force [N]): each crash box crushes at about 85 kN over 0.12 m, then
-#: bottoms out; each longitudinal rail (box to chassis) crushes at a rising 120 to 250 kN.
+#: bottoms out; each longitudinal rail (box to chassis) crushes at a rising 90 to 350 kN.
 CRASH_BOX_CURVE = ((0.0, 0.0), (0.004, 80e3), (0.12, 90e3), (0.14, 400e3))
-RAIL_CURVE = ((0.0, 0.0), (0.005, 120e3), (0.25, 180e3), (0.55, 250e3))
+RAIL_CURVE = ((0.0, 0.0), (0.008, 90e3), (0.3, 140e3), (0.55, 350e3))
 BARRIER_UNLOADING = 3.0e7  # N/m, elastic spring-back of crushed steel structures
-BUMPER_CONTACT = (2.0e7, 2.0e3)  # barrier contact stiffness [N/m] and damping [N s/m]
+BUMPER_CONTACT = (1.0e8, 5.0e3)  # barrier contact stiffness [N/m] and damping [N s/m]
 STRUCTURE_DAMPING = 2.0e3  # N s/m in every crush element
 
 
