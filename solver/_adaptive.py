@@ -55,6 +55,25 @@ class AdaptiveResult:
     message: str = ""
 
 
+@dataclass
+class _Guard:
+    """``alpha d + beta d' + gamma (+ mu * constraint force)`` of one element."""
+
+    laws: _Laws
+    Dj: Array
+    alpha: float
+    beta: float
+    gamma: float
+    lam_index: int = -1
+    mu: float = 0.0
+
+    def __call__(self, t: float, x: Array, v: Array) -> float:
+        val = self.alpha * float(self.Dj @ x) + self.beta * float(self.Dj @ v) + self.gamma
+        if self.lam_index >= 0:
+            val += self.mu * float(self.laws.forces(t, x, v)[0][self.lam_index])
+        return val
+
+
 class _Laws:
     """Forces and switching functions of a configuration, straight from the element laws."""
 
@@ -95,57 +114,41 @@ class _Laws:
             F[self.locked] = lam
         return F, self.minv * f
 
-    def guard_functions(self) -> list[Callable[[float, Array, Array], float]]:
+    def guard_functions(self) -> list[_Guard]:
         """One cheap function per guard, in the order of :meth:`guards`."""
-        fns: list[Callable[[float, Array, Array], float]] = []
+        out: list[_Guard] = []
         for j, e in enumerate(self.model.elements):
             Dj = self.D[j]
             md, clip = self.cfg.modes[j], self.cfg.clip[j]
 
-            def d(t: float, x: Array, v: Array, Dj: Array = Dj) -> float:
-                return float(Dj @ x)
-
-            def dd(t: float, x: Array, v: Array, Dj: Array = Dj) -> float:
-                return float(Dj @ v)
-
-            def lam(t: float, x: Array, v: Array, j: int = j) -> float:
-                return float(self.forces(t, x, v)[0][j])
+            def g(alpha: float, beta: float, gamma: float, mu: float = 0.0, Dj: Array = Dj, j: int = j) -> _Guard:
+                return _Guard(self, Dj, alpha, beta, gamma, j if mu else -1, mu)
 
             if isinstance(e, Contact):
                 k, c, gap = e.stiffness, e.damping, e.gap
                 if md == OPEN and clip:
-                    fns += [lambda t, x, v, d=d, dd=dd, k=k, c=c, gap=gap: k * (d(t, x, v) - gap) + c * dd(t, x, v),
-                            lambda t, x, v, d=d, gap=gap: gap - d(t, x, v)]
+                    out += [g(k, c, -k * gap), g(-1.0, 0.0, gap)]
                 elif md == OPEN:
-                    fns.append(lambda t, x, v, d=d, gap=gap: d(t, x, v) - gap)
+                    out.append(g(1.0, 0.0, -gap))
                 else:
-                    fns.append(lambda t, x, v, d=d, dd=dd, k=k, c=c, gap=gap:
-                               -(k * (d(t, x, v) - gap) + c * dd(t, x, v)))
+                    out.append(g(-k, -c, k * gap))
             elif isinstance(e, ElasticPlastic):
                 dm, ku, c = self.cfg.dmax[j], e.unloading_stiffness, e.damping
                 if md in (ELASTIC, PLASTIC):
                     if self.cfg.segs[j] + 1 < len(e.points):
-                        nxt = e.points[self.cfg.segs[j] + 1]
-                        fns.append(lambda t, x, v, d=d, nxt=nxt: d(t, x, v) - nxt)
-                    fns.append(lambda t, x, v, dd=dd: -dd(t, x, v))
+                        out.append(g(1.0, 0.0, -e.points[self.cfg.segs[j] + 1]))
+                    out.append(g(0.0, -1.0, 0.0))
                 elif md == UNLOADING:
                     fb = e.backbone(dm)
-                    fns += [lambda t, x, v, d=d, dm=dm: d(t, x, v) - dm,
-                            lambda t, x, v, d=d, dd=dd, fb=fb, ku=ku, dm=dm, c=c:
-                            -(fb + ku * (d(t, x, v) - dm) + c * dd(t, x, v))]
+                    out += [g(1.0, 0.0, -dm), g(-ku, -c, -(fb - ku * dm))]
                 elif md == LOCKED:
-                    fb = e.backbone(dm)
-                    fns += [lambda t, x, v, lam=lam, fb=fb: lam(t, x, v) - fb,
-                            lambda t, x, v, lam=lam: -lam(t, x, v)]
+                    out += [g(0.0, 0.0, -e.backbone(dm), 1.0), g(0.0, 0.0, 0.0, -1.0)]
                 elif clip:
-                    fb, ps = e.backbone(dm), e.permanent_set(dm)
-                    fns += [lambda t, x, v, d=d, dd=dd, fb=fb, ku=ku, dm=dm, c=c:
-                            fb + ku * (d(t, x, v) - dm) + c * dd(t, x, v),
-                            lambda t, x, v, d=d, ps=ps: ps - d(t, x, v)]
+                    fb = e.backbone(dm)
+                    out += [g(ku, c, fb - ku * dm), g(-1.0, 0.0, e.permanent_set(dm))]
                 else:
-                    ps = e.permanent_set(dm)
-                    fns.append(lambda t, x, v, d=d, ps=ps: d(t, x, v) - ps)
-        return fns
+                    out.append(g(1.0, 0.0, -e.permanent_set(dm)))
+        return out
 
     def guards(self, t: float, x: Array, v: Array) -> list[float]:
         """Switching functions in the order of :func:`solver._hybrid.assemble`'s guards."""
@@ -266,8 +269,7 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
             eps = 1e-10 * (np.abs(sysm.guards) @ np.abs(z))  # type: ignore[attr-defined]
             fns = []
             for g in range(ng):
-                def fn(tt: float, yy: Array, gf: Callable[[float, Array, Array], float] = gfns[g],
-                       e: float = float(eps[g])) -> float:
+                def fn(tt: float, yy: Array, gf: _Guard = gfns[g], e: float = float(eps[g])) -> float:
                     return gf(tt, yy[:n], yy[n:]) - e
                 fn.terminal = True  # type: ignore[attr-defined]
                 fn.direction = 1.0  # type: ignore[attr-defined]
