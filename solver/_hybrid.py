@@ -219,6 +219,18 @@ def _coeffs(e: object, mode: int, seg: int, dmax: float) -> tuple[float, float, 
     return e.forces[seg] - e.slopes[seg] * e.points[seg], e.slopes[seg], e.damping
 
 
+def _scaled_powers(A: Array, count: int) -> Array:
+    """``A^k / k!`` for k < count, by doubling the stack of known powers (O(log count) products)."""
+    stack = np.empty((1, *A.shape))
+    stack[0] = np.eye(A.shape[0])
+    top = A.copy()  # A^len(stack)
+    while stack.shape[0] < count:
+        stack = np.concatenate([stack, stack @ top])
+        top = top @ top
+    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, count)]))
+    return np.asarray(stack[:count] / fact[:, None, None])
+
+
 @dataclass
 class LinearPart:
     """What a configuration's system shares with every other one of the same modes: all but the constant column."""
@@ -232,12 +244,7 @@ class LinearPart:
 
     def powers(self, count: int) -> Array:
         if self.P.shape[0] < count:
-            mats = np.empty((count, *self.A.shape))
-            mats[0] = np.eye(self.A.shape[0])
-            for k in range(1, count):
-                np.dot(mats[k - 1], self.A, out=mats[k])
-                mats[k] *= 1.0 / k
-            self.P = mats
+            self.P = _scaled_powers(self.A, count)
         return self.P[:count]
 
 
