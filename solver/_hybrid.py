@@ -456,39 +456,88 @@ def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
     raise RuntimeError("element modes did not settle")
 
 
+def _horner(c: list[float], x: float) -> tuple[float, float, float]:
+    """Value and first two derivatives of the polynomial with coefficients ``c`` (highest degree first)."""
+    f = df = d2 = 0.0
+    for a in c:
+        d2 = d2 * x + 2.0 * df
+        df = df * x + f
+        f = f * x + a
+    return f, df, d2
+
+
+def _root(c: list[float], lo: float, hi: float) -> float:
+    """Root of the polynomial in [lo, hi] with p(lo) <= 0 < p(hi): safeguarded Newton to 1e-14."""
+    x = 0.5 * (lo + hi)
+    for _ in range(100):
+        f, df, _ = _horner(c, x)
+        if f == 0.0:
+            break
+        if f < 0:
+            lo = x
+        else:
+            hi = x
+        new = x - f / df if df != 0.0 else math.nan
+        if not lo <= new <= hi:
+            new = 0.5 * (lo + hi)
+        elif abs(new - x) <= 1e-14:
+            return new
+        x = new
+        if hi - lo <= 1e-14:
+            break
+    return x
+
+
+def _maximum(c: list[float], lo: float, hi: float) -> float:
+    """A local maximum of the polynomial in [lo, hi] where its derivative falls from > 0 to <= 0."""
+    x = 0.5 * (lo + hi)
+    for _ in range(100):
+        _, df, d2 = _horner(c, x)
+        if df == 0.0:
+            break
+        if df > 0:
+            lo = x
+        else:
+            hi = x
+        new = x - df / d2 if d2 != 0.0 else math.nan
+        if not lo <= new <= hi:
+            new = 0.5 * (lo + hi)
+        elif abs(new - x) <= 1e-14:
+            return new
+        x = new
+        if hi - lo <= 1e-14:
+            break
+    return x
+
+
 def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) -> Array:
-    """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series."""
+    """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series.
+
+    A guard that rises above its threshold and falls back between two of the 16 bracketing samples is found
+    from the maxima of its polynomial (where the derivative changes sign).
+    """
     p = sys.series(width)
     cy = (sys.gk[:p + 1, gi, :] @ z) * _powers(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
     cy[0] -= tol
     vals = _sample_powers(p) @ cy  # (16, ng)
+    slopes = np.vstack([cy[1:2], _sample_powers(p - 1) @ (cy[1:] * np.arange(1.0, p + 1)[:, None])])  # (17, ng)
     out = np.full(gi.size, np.nan)
-    for g in np.nonzero((vals > 0).any(axis=0))[0]:
+    for g in range(gi.size):
         c = cy[::-1, g].tolist()  # highest degree first, for Horner
-        k = int(np.argmax(vals[:, g] > 0))
-        lo, hi = (float(_SIG[k - 1]) if k else 0.0), float(_SIG[k])
-        x = 0.5 * (lo + hi)
-        for _ in range(100):
-            f, df = 0.0, 0.0
-            for a in c:
-                df = df * x + f
-                f = f * x + a
-            if f == 0.0:
+        pos = vals[:, g] > 0
+        first = int(np.argmax(pos)) if pos.any() else 16
+        # local maxima before the first positive sample: an excursion above zero between samples
+        sl = slopes[:, g]
+        for k in np.nonzero((sl[:-1] > 0) & (sl[1:] <= 0))[0]:
+            if k >= first:
                 break
-            if f < 0:
-                lo = x
-            else:
-                hi = x
-            new = x - f / df if df != 0.0 else math.nan
-            if not lo <= new <= hi:
-                new = 0.5 * (lo + hi)
-            elif abs(new - x) <= 1e-14:
-                x = new
+            lo = float(_SIG[k - 1]) if k else 0.0
+            xm = _maximum(c, lo, float(_SIG[k]))
+            if _horner(c, xm)[0] > 0:
+                out[g] = _root(c, lo, xm) * width
                 break
-            x = new
-            if hi - lo <= 1e-14:
-                break
-        out[g] = x * width
+        if math.isnan(out[g]) and first < 16:
+            out[g] = _root(c, float(_SIG[first - 1]) if first else 0.0, float(_SIG[first])) * width
     return out
 
 
