@@ -274,10 +274,24 @@ PAPER_EXAMPLE: dict[str, Any] = {
 }
 
 
+BARRIER_EXAMPLE: dict[str, Any] = {
+    "name": "body and belted occupant into a rigid wall",
+    "model": {"bodies": [{"name": "body", "mass": 1200.0}, {"name": "occupant", "mass": 80.0}],
+              "elements": [
+                  {"law": "elastic_plastic", "name": "front", "front": "barrier", "rear": "body",
+                   "stiffness": 1.2e6, "yield_force": 2.5e5, "hardening_stiffness": 1e5,
+                   "unloading_stiffness": 2e7},
+                  {"law": "contact", "name": "belt", "front": "body", "rear": "occupant", "stiffness": 1e5,
+                   "damping": 1e3, "gap": 0.05}]},
+    "impact": {"kind": "rigid_barrier", "speed": 15.6, "reference_body": "body"},
+    "simulation": {"end_time": 0.2, "output_interval": 0.0001},
+}
+
+
 class Scenario(Strict):
     """A crash scenario; every field is optional and defaults to the paper's (Table 1, 72 kN half-sine, 0.2 s)."""
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [PAPER_EXAMPLE]})
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [PAPER_EXAMPLE, BARRIER_EXAMPLE]})
 
     name: str = Field("unnamed", max_length=200, description="Free label")
     vehicle: Vehicle | None = Field(None, description="The paper's four-mass model (default when no model is given)")

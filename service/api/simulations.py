@@ -14,7 +14,7 @@ from .. import service as svc
 from ..deps import JobsDep, SessionDep, SettingsDep
 from ..errors import FastJSON, InvalidScenario
 from ..models import JobState
-from ..schemas import PAPER_EXAMPLE, Problem, Scenario, SimulationList, SimulationResource, TimeSeries
+from ..schemas import BARRIER_EXAMPLE, PAPER_EXAMPLE, Problem, Scenario, SimulationList, SimulationResource, TimeSeries
 
 router = APIRouter(prefix="/v1/simulations", tags=["simulations"])
 SimulationID = Annotated[str, Path(description="Simulation id (UUID)", max_length=64)]
@@ -35,8 +35,9 @@ def _resource_response(sim_res: dict[str, Any], status: int) -> FastJSON:
     202: {"model": SimulationResource, "description": "Accepted; poll the Location"}, **PROBLEMS})
 def create_simulation(
     session: SessionDep, settings: SettingsDep, jobs: JobsDep,
-    scenario: Annotated[Scenario | None, Body(openapi_examples={"paper": {"summary": "The paper's baseline",
-                                                                          "value": PAPER_EXAMPLE}})] = None,
+    scenario: Annotated[Scenario | None, Body(openapi_examples={
+        "paper": {"summary": "The paper's baseline", "value": PAPER_EXAMPLE},
+        "barrier": {"summary": "A free model into a rigid wall", "value": BARRIER_EXAMPLE}})] = None,
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
 ) -> FastJSON:

@@ -156,6 +156,15 @@ def test_bad_free_models_get_422_naming_the_field(client, body, pointer):
     assert any(p == pointer or p.startswith(pointer + "/") for p in pointers), pointers
 
 
+def test_the_documented_barrier_example_runs(client):
+    from service.schemas import BARRIER_EXAMPLE
+
+    done = run(client, BARRIER_EXAMPLE)
+    assert 0.5 < done["metrics"]["impact"]["dynamic_crush"] < 0.8
+    examples = client.get("/openapi.json").json()["components"]["schemas"]["Scenario"]["examples"]
+    assert BARRIER_EXAMPLE in examples
+
+
 def test_modal_analysis_of_a_crush_model_is_a_422(client):
     preset = client.get("/v1/presets/barrier-four-mass").json()["scenario"]
     assert_problem(client.post("/v1/analysis/modal", json=preset), 422)

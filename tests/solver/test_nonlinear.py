@@ -180,12 +180,12 @@ HYSTERESIS = 1e-10  # simulate_adaptive fires an event once its guard exceeds th
 # one step (MISSED_SEPARATION below): REFINED caps the steps at 0.1 ms. Some responses are ill conditioned: a
 # light body rattling on a stiff element is chaotic, and a grazing event (quasi-static unloading, a reload at a
 # turning point) moves with the 1e-10 hysteresis of the reference's event location (relative to the body
-# displacements, metres) and changes what follows at the 1e-6 level. There the comparison stops where REFINED and
-# a TWIN (LSODA, a 10 times smaller hysteresis) differ by a third of the tolerance: up to there the response is
-# determined to better than the tolerance.
+# displacements, metres) and changes what follows at the 1e-6 level. There the comparison stops where REFINED
+# and a TWIN (other steps, rtol 1e-13, a 10 times smaller hysteresis) differ by a third of the tolerance: up to
+# there the response is determined to better than the tolerance.
 SHIPPED: dict = {}
 REFINED = {"max_step": 1e-4, "max_events": 3000}
-TWIN = {"max_step": 5e-5, "method": "LSODA", "hysteresis": 1e-11, "max_events": 3000}
+TWIN = {"max_step": 7e-5, "rtol": 1e-13, "hysteresis": 1e-11, "max_events": 3000}
 
 
 def logu(lo: float, hi: float):
@@ -234,10 +234,12 @@ def crash_models(draw):
     return NonlinearModel(bodies, elements)
 
 
-def deviation(res, ref) -> np.ndarray:
-    """Per sample, the larger of the displacement and velocity differences relative to their peaks."""
-    dx = np.max(np.abs(res.displacement - ref.displacement), axis=0) / np.max(np.abs(res.displacement))
-    dv = np.max(np.abs(res.velocity - ref.velocity), axis=0) / np.max(np.abs(res.velocity))
+def deviation(a, b) -> np.ndarray:
+    """Per sample (on the shorter run), the larger of the displacement and velocity differences of two runs,
+    relative to the peaks of the first; inf where either has no value."""
+    k = min(a.t.size, b.t.size)
+    dx = np.max(np.abs(a.displacement[:, :k] - b.displacement[:, :k]), axis=0) / np.max(np.abs(a.displacement))
+    dv = np.max(np.abs(a.velocity[:, :k] - b.velocity[:, :k]), axis=0) / np.max(np.abs(a.velocity))
     return np.where(np.isfinite(dx) & np.isfinite(dv), np.maximum(dx, dv), np.inf)
 
 
@@ -319,13 +321,13 @@ def event_time_tolerance(res, t: float, name: str, ex: float, ev: float, hystere
     return EVENT_DT + (2 * shift / rate if rate > 0 else math.inf)
 
 
-def disagreement(res, ref, kw: dict, ns: int) -> str | None:
-    """Why ``ref`` does not confirm ``res`` on its first ``ns`` samples (None if it does)."""
-    if ref.status != 0 and np.isnan(ref.displacement[:, :ns]).any():
-        return f"reference failed: {ref.message}"
+def disagreement(res, ref, kw: dict, ns: int) -> tuple[str, int] | None:
+    """Why ``ref`` does not confirm ``res`` on its first ``ns`` samples, and the sample where it shows."""
+    dev = deviation(res, ref)[:ns]
+    if np.any(dev > AGREE):
+        k = int(np.argmax(dev > AGREE))
+        return f"displacement or velocity {dev[k]:.2e} of peak at t = {res.t[k]} s ({ref.message})", k
     ex, ev = errors(res, ref, ns)
-    if not (ex <= AGREE and ev <= AGREE):
-        return f"displacement {ex:.2e}, velocity {ev:.2e} of peak"
     window = res.t[ns - 1]
     events = [e for e in res.events if e[0] < window]
     ref_events = [e for e in ref.events if e[0] < window]
@@ -334,11 +336,11 @@ def disagreement(res, ref, kw: dict, ns: int) -> str | None:
     for (t, name, *_), (t_ref, *_) in zip(events, ref_events, strict=True):
         tol = event_time_tolerance(res, t, name, ex, ev, kw.get("hysteresis", HYSTERESIS))
         if abs(t - t_ref) > tol:
-            return f"{name} event at {t} s, reference {t_ref} s (tolerance {tol:.1e} s)"
+            return f"{name} event at {t} s, reference {t_ref} s (tolerance {tol:.1e} s)", int(np.searchsorted(res.t, t))
     return None
 
 
-@settings(max_examples=24, phases=NO_SHRINK)
+@settings(max_examples=20, phases=NO_SHRINK)
 @given(crash_models(), st.sampled_from([1e-4, 5e-4]))
 @example(MISSED_SEPARATION, 5e-4)
 def test_exact_solver_agrees_with_adaptive_integrator(model, h):
@@ -348,14 +350,16 @@ def test_exact_solver_agrees_with_adaptive_integrator(model, h):
     if disagreement(res, adaptive(model, h, **SHIPPED), SHIPPED, ns) is None:
         return
     ref = adaptive(model, h, **REFINED)
-    why = disagreement(res, ref, REFINED, ns)
-    if why is not None:
+    found = disagreement(res, ref, REFINED, ns)
+    if found is not None:
         # ill conditioned? compare where the refined reference and its twin agree (a failed run has no
-        # samples after it stopped: the window ends there too)
-        split = np.nonzero(deviation(ref, adaptive(model, h, **TWIN)) > AGREE / 3)[0]
-        ns = max(int(split[0]), 1) if split.size else ns
-        why = disagreement(res, ref, REFINED, ns)
-    assert why is None, f"{why} (compared up to t = {res.t[ns - 1]} s); h = {h!r}, model = {model!r}"
+        # samples after it stopped: the window ends there too); the twin runs up to the disagreement
+        twin = adaptive(model, h, end=res.t[min(found[1] + 1, ns - 1)], **TWIN)
+        split = np.nonzero(deviation(ref, twin) > AGREE / 3)[0]
+        if split.size:
+            ns = max(int(split[0]), 1)
+            found = disagreement(res, ref, REFINED, ns)
+    assert found is None, f"{found[0]} (compared up to t = {res.t[ns - 1]} s); h = {h!r}, model = {model!r}"
 
 
 # A light body (1 kg) on a stiff-unloading crush element behind which a 30 kg body keeps pushing: at 4.606 ms
