@@ -175,17 +175,17 @@ NO_SHRINK = (Phase.explicit, Phase.generate)  # a failing draw is reported as dr
 HYSTERESIS = 1e-10  # simulate_adaptive fires an event once its guard exceeds this times |guard row| @ |state|
 
 # The reference is simulate_adaptive (DOP853, rtol 1e-12). As shipped it agrees with the exact solver on most
-# draws. Where it does not, the reference is refined, not the tolerance loosened. solve_ivp looks for events only
-# at the ends of its steps, so with its natural (long) steps it misses a guard that rises and falls back within
-# one step (MISSED_SEPARATION below): REFINED caps the steps at 0.1 ms. Some responses are ill conditioned: a
-# light body rattling on a stiff element is chaotic, and a grazing event (quasi-static unloading, a reload at a
-# turning point) moves with the 1e-10 hysteresis of the reference's event location (relative to the body
-# displacements, metres) and changes what follows at the 1e-6 level. There the comparison stops where REFINED
-# and a TWIN (other steps, rtol 1e-13, a 10 times smaller hysteresis) differ by a third of the tolerance: up to
-# there the response is determined to better than the tolerance.
+# draws; where it does not, the reference is refined, not the tolerance loosened. solve_ivp looks for events only
+# at the ends of its steps, so it misses a guard that rises and falls back within one step (MISSED_SEPARATION
+# below): REFINED caps the steps at 0.1 ms. Where even that disagrees, a TWIN with 5 us steps and a 10 times
+# smaller event hysteresis runs up to the disagreement, and the comparison goes as far as REFINED and TWIN agree
+# to a third of the tolerance. They part where REFINED steps over a shorter excursion, where a grazing event
+# (quasi-static unloading, a reload at a turning point) moves with the hysteresis (1e-10 of the body
+# displacements, metres) and changes what follows at the 1e-6 level, or where a light body rattling on a stiff
+# element makes the response chaotic; up to there the response is determined to better than the tolerance.
 SHIPPED: dict = {}
 REFINED = {"max_step": 1e-4, "max_events": 3000}
-TWIN = {"max_step": 7e-5, "rtol": 1e-13, "hysteresis": 1e-11, "max_events": 3000}
+TWIN = {"max_step": 5e-6, "hysteresis": 1e-11, "max_events": 3000}
 
 
 def logu(lo: float, hi: float):
@@ -280,7 +280,7 @@ def adaptive(model, h, end=END, max_step=math.inf, hysteresis=HYSTERESIS, **kw):
         return out
 
     with mock.patch.object(adaptive_module, "solve_ivp", functools.partial(solve_ivp, max_step=max_step)), \
-            mock.patch.object(adaptive_module, "settle", settle):
+            mock.patch.object(adaptive_module, "settle", settle if factor != 1.0 else real_settle):
         return simulate_adaptive(model, end, h, **kw)
 
 
@@ -365,7 +365,9 @@ def test_exact_solver_agrees_with_adaptive_integrator(model, h):
 # A light body (1 kg) on a stiff-unloading crush element behind which a 30 kg body keeps pushing: at 4.606 ms
 # the element reloads for 0.83 us (its deformation exceeds its previous largest by ~1e-7 m), then unloads.
 # The exact solver at output_interval 1e-6 or 1e-5 finds it, and so do simulate_adaptive with DOP853 (max_step
-# 1e-6 or 5e-6; 2e-6 steps over it), Radau (1e-5) and LSODA (1e-6), to 1e-10 s in every event time.
+# 1e-6 or 5e-6; 2e-6 steps over it), Radau (1e-5) and LSODA (1e-6), to 1e-10 s in every event time. On 1e-4 and
+# 5e-4 grids the exact solver used to miss it: the excursion fell between two of the 16 samples at which each
+# search interval's guard polynomial was tested.
 SHORT_RELOAD = NonlinearModel(
     [Body("b0", 1.0, 0.0, -10.0), Body("b1", 30.0, 0.0, -10.0)],
     [ElasticPlastic("e0", "barrier", "b0", curve=((0.0, 0.0), (0.0026, 5100.0), (0.023, 103000.0)),
@@ -465,27 +467,33 @@ def test_linear_model_through_the_event_solver_matches_the_linear_solver():
 # ---------------------------------------------------------------------------------------------
 
 CAR = [Body("car", 1000.0, 0.0, -10.0)]
-INVALID = {
-    "unknown body": lambda: NonlinearModel(CAR, [ElasticPlastic("s", "barrier", "truck", stiffness=1e6)]),
-    "unknown body (contact)": lambda: NonlinearModel(CAR, [Contact("c", "car", "trailer", 1e6)]),
-    "barrier as rear": lambda: ElasticPlastic("s", "car", "barrier", stiffness=1e6),
-    "barrier as rear (contact)": lambda: Contact("c", "car", "barrier", 1e6),
-    "ground as front": lambda: ElasticPlastic("s", "ground", "car", stiffness=1e6),
-    "ground as front (contact)": lambda: Contact("c", "ground", "car", 1e6),
-    "curve not from 0": lambda: ElasticPlastic("s", "barrier", "car", curve=((0.01, 0.0), (0.1, 1e4))),
-    "unloading below loading": lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6,
-                                                      unloading_stiffness=5e5),
-    "unloading below hardening": lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, yield_force=1e4,
-                                                        hardening_stiffness=2e6, unloading_stiffness=1.5e6),
-    "unloading below a curve slope": lambda: ElasticPlastic("s", "barrier", "car",
-                                                            curve=((0.0, 0.0), (0.01, 1e4), (0.02, 5e4)),
-                                                            unloading_stiffness=3e6),
-    "rigid onset, finite unloading": lambda: ElasticPlastic("s", "barrier", "car",
-                                                            curve=((0.0, 1e4), (0.1, 1e4)), unloading_stiffness=1e7),
+INVALID = {  # case: (construction, message)
+    "unknown body": (lambda: NonlinearModel(CAR, [Element("s", "barrier", "truck", 1e6, 0.0)]), "unknown body"),
+    "unknown body (crush)": (lambda: NonlinearModel(CAR, [ElasticPlastic("s", "truck", "car", stiffness=1e6)]),
+                             "unknown body"),
+    "unknown body (contact)": (lambda: NonlinearModel(CAR, [Contact("c", "car", "trailer", 1e6)]), "unknown body"),
+    "barrier as rear": (lambda: ElasticPlastic("s", "car", "barrier", stiffness=1e6), "barrier may only be the front"),
+    "barrier as rear (contact)": (lambda: Contact("c", "car", "barrier", 1e6), "barrier may only be the front"),
+    "barrier as rear (linear)": (lambda: Element("s", "car", "barrier", 1e6, 0.0), "barrier may only be the front"),
+    "ground as front": (lambda: ElasticPlastic("s", "ground", "car", stiffness=1e6), "ground may only be the rear"),
+    "ground as front (contact)": (lambda: Contact("c", "ground", "car", 1e6), "ground may only be the rear"),
+    "curve not from 0": (lambda: ElasticPlastic("s", "barrier", "car", curve=((0.01, 0.0), (0.1, 1e4))), "start at 0"),
+    "unloading below loading": (lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, unloading_stiffness=5e5),
+                                "unloading_stiffness must be >= every loading slope"),
+    "unloading below hardening": (lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, yield_force=1e4,
+                                                         hardening_stiffness=2e6, unloading_stiffness=1.5e6),
+                                  "unloading_stiffness must be >= every loading slope"),
+    "unloading below a curve slope": (lambda: ElasticPlastic("s", "barrier", "car",
+                                                             curve=((0.0, 0.0), (0.01, 1e4), (0.02, 5e4)),
+                                                             unloading_stiffness=3e6),
+                                      "unloading_stiffness must be >= every loading slope"),
+    "rigid onset, finite unloading": (lambda: ElasticPlastic("s", "barrier", "car", curve=((0.0, 1e4), (0.1, 1e4)),
+                                                             unloading_stiffness=1e7), "rigid onset"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(INVALID))
 def test_invalid_models_raise_value_error(case):
-    with pytest.raises(ValueError):
-        INVALID[case]()
+    build, message = INVALID[case]
+    with pytest.raises(ValueError, match=message):
+        build()
