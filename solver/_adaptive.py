@@ -246,7 +246,11 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
         stop = ex.end
         while t < stop - 1e-15 * max(1.0, stop):
             z = np.concatenate([y, w_at(t), [1.0]])
-            new, _ = settle(model, cfg, z, ex, cache)  # type: ignore[arg-type]
+            try:
+                new, _ = settle(model, cfg, z, ex, cache)  # type: ignore[arg-type]
+            except RuntimeError as exc:
+                status, message = -2, str(exc)
+                break
             for j in range(m):
                 if new.modes[j] != cfg.modes[j]:
                     events.append((t, model.elements[j].name, STATE_NAMES[cfg.modes[j]], STATE_NAMES[new.modes[j]]))

@@ -97,7 +97,8 @@ class System:
     lin: LinearPart | None = None
     hs: float = 0.0
     powers: list[Array] = field(default_factory=list)
-    ak: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # A^k / k!
+    ak: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (A w)^k / k! with w = ak_width
+    ak_width: float = 0.0
     gk: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # guards A^k / k!
     _spectrum: tuple[float, float] | None = None
 
@@ -161,37 +162,42 @@ class System:
         return self._spec()[1]
 
     def series(self, width: float) -> int:
-        """Taylor degree exact to rounding over ``width``; fills ``ak`` and ``gk`` two terms beyond it."""
-        p = _degree(self.rho * width)
-        if self.ak.shape[0] < p + 3:
+        """Taylor degree exact to rounding over ``width``; fills ``ak`` and ``gk`` two terms beyond it.
+
+        The terms are stored scaled, ``(A w)^k / k!`` for a reference width ``w >= width``, so that they stay
+        finite for stiff systems (``A^k`` alone overflows).
+        """
+        if width > self.ak_width or self.ak.shape[0] < _degree(self.rho * width) + 3:
+            w = max(width, self.ak_width, self.hs)
+            p = _degree(self.rho * w)
             if self.lin is not None:
-                # A = [[L, f], [0, 0]]: A^k / k! = [[L^k / k!, L^(k-1) f / k!], [0, 0]]
-                P = self.lin.powers(p + 3)
+                # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
+                P = self.lin.powers(p + 3, w)
                 ak = P.copy()
-                f = self.A[:, -1]
-                ak[1:, :, -1] = (P[:-1] @ f) / np.arange(1.0, p + 3)[:, None]
+                ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
                 self.ak = ak
             else:
-                mats = [np.eye(self.A.shape[0])]
-                for k in range(1, p + 3):
-                    mats.append(mats[-1] @ self.A / k)
-                self.ak = np.array(mats)
-            self.gk = self.ak.transpose(0, 2, 1) @ self.guards.T  # (p+1, Na, ng)
-            self.gk = self.gk.transpose(0, 2, 1)
-        return p
+                self.ak = _scaled_powers(self.A * w, p + 3)
+            self.ak_width = w
+            self.gk = (self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1)
+        return _degree(self.rho * width)
+
+    def taylor(self, tau: float, p: int) -> Array:
+        """Coefficients ``(tau / w)^k`` of the stored scaled terms, k = 0..p."""
+        return _powers(tau / self.ak_width, p)
 
     def propagator(self, tau: float) -> Array:
         """``expm(A tau)`` for ``rho * tau <= 2`` from the series, with two extra terms as the margin for
         the repeated products of the propagation."""
         p = self.series(tau) + 2
         Na = self.A.shape[0]
-        return np.asarray((_powers(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na))
+        return np.asarray((self.taylor(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na))
 
     def state(self, z: Array, tau: float) -> Array:
         """``expm(A tau) @ z`` for ``0 <= tau <= hs`` from the series."""
         p = self.series(max(tau, self.hs))
         Na = z.size
-        return np.asarray((_powers(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na) @ z)
+        return np.asarray((self.taylor(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na) @ z)
 
 
 @dataclass
@@ -240,11 +246,15 @@ class LinearPart:
     lam_map: Array | None  # body force vector -> constraint forces of the locked elements
     locked: tuple[int, ...]
     spectrum: tuple[float, float] | None = None
-    P: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # L^k / k!
+    P: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (L w)^k / k!, w = P_width
 
-    def powers(self, count: int) -> Array:
-        if self.P.shape[0] < count:
-            self.P = _scaled_powers(self.A, count)
+    P_width: float = 0.0
+
+    def powers(self, count: int, width: float) -> Array:
+        """``(L w)^k / k!`` for k < count."""
+        if self.P.shape[0] < count or self.P_width != width:
+            self.P = _scaled_powers(self.A * width, count)
+            self.P_width = width
         return self.P[:count]
 
 
@@ -517,7 +527,7 @@ def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) 
     from the maxima of its polynomial (where the derivative changes sign).
     """
     p = sys.series(width)
-    cy = (sys.gk[:p + 1, gi, :] @ z) * _powers(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
+    cy = (sys.gk[:p + 1, gi, :] @ z) * sys.taylor(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
     cy[0] -= tol
     vals = _sample_powers(p) @ cy  # (16, ng)
     slopes = np.vstack([cy[1:2], _sample_powers(p - 1) @ (cy[1:] * np.arange(1.0, p + 1)[:, None])])  # (17, ng)
@@ -636,7 +646,10 @@ class HybridResult:
         pset: dict[str, float] = {}
         for j, e in enumerate(self.model.elements):
             if isinstance(e, ElasticPlastic):
-                pset[e.name] = e.permanent_set(last.dmax[j])
+                # while loading, the largest deformation is the current one
+                dm = max(last.dmax[j], float(self.deformation[j, -1])) if last.modes[j] in (ELASTIC, PLASTIC) \
+                    else last.dmax[j]
+                pset[e.name] = e.permanent_set(dm)
         return Peaks(
             max=hi, min=lo,
             settling_time={b: _settling(self.t, self.displacement[i]) for i, b in enumerate(self.body_names)},
@@ -955,7 +968,7 @@ def _energy(res: HybridResult) -> EnergyHistory:
                 continue
             sel = np.nonzero(widths == w)[0]
             taus = 0.5 * w * (1 + _GL_X)
-            coef = taus[:, None] ** np.arange(p + 1.0)[None, :]
+            coef = (taus[:, None] / sys.ak_width) ** np.arange(p + 1.0)[None, :]
             Phi = np.tensordot(coef, sys.ak[:p + 1], axes=(1, 0))  # (g, Na, Na)
             Zg = Phi @ Zs[:, sel]  # (g, Na, k)
             vals = (Al @ Zg) * (Be @ Zg) * Ga[None, :, None]  # (g, nq, k)
@@ -1027,17 +1040,21 @@ def _impact(res: HybridResult) -> ImpactMetrics | None:
     t_contact, x_c, v_c, t_sep, v_sep = None, 0.0, 0.0, None, None
     for ph in res.phases:
         assert ph.config is not None and ph.z_start is not None
-        closed = any(ph.config.modes[j] != OPEN for j in bar)
-        if t_contact is None and closed:
+        if any(ph.config.modes[j] != OPEN for j in bar):
             t_contact, x_c, v_c = ph.start, float(ph.z_start[i]), float(ph.z_start[n + i])
-        elif t_contact is not None and not closed and t_sep is None:
-            t_sep, v_sep = float(ph.start), float(ph.z_start[n + i])
+            break
     if t_contact is None:
         return None
     if "peaks" in res.__dict__:
         lo = res.peaks.min[f"{ref}.displacement"]
     else:
         lo = _minimum(res, i)
+    # separation: the vehicle leaves the wall after its crush (a light front body may bounce off before)
+    for ph in res.phases:
+        assert ph.config is not None and ph.z_start is not None
+        if ph.start >= lo.time and all(ph.config.modes[j] == OPEN for j in bar):
+            t_sep, v_sep = float(ph.start), float(ph.z_start[n + i])
+            break
     rebound = v_sep if v_sep is not None else float(res.velocity[i, -1])
     speed = -v_c
     return ImpactMetrics(

@@ -497,3 +497,43 @@ def test_invalid_models_raise_value_error(case):
     build, message = INVALID[case]
     with pytest.raises(ValueError, match=message):
         build()
+
+
+# ---------------------------------------------------------------------------------------------
+# regressions found by review
+# ---------------------------------------------------------------------------------------------
+
+def test_separation_is_after_the_crush_when_a_light_front_body_bounces():
+    # a 1 kg bumper on a stiff wall contact bounces off at 1 ms while the 1000 kg chassis still approaches
+    model = NonlinearModel(
+        [Body("bumper", 1.0, 0.0, -10.0), Body("chassis", 1000.0, 0.0, -10.0)],
+        [Contact("wall", "barrier", "bumper", stiffness=1e7),
+         ElasticPlastic("rail", "bumper", "chassis", stiffness=1e5, yield_force=2e5, unloading_stiffness=1e6)])
+    res = simulate(model, 0.2, 1e-4)
+    im = res.impact
+    assert any(e[1:] == ("wall", "elastic", "open") and e[0] < 0.02 for e in res.events)  # the early bounce
+    assert im.time_of_separation is None or im.time_of_separation >= im.time_of_dynamic_crush
+    assert im.coefficient_of_restitution >= 0.0
+
+
+def test_permanent_set_of_an_element_still_crushing_at_the_end():
+    e = ElasticPlastic("crush", "barrier", "car", stiffness=1e6, yield_force=5e4, hardening_stiffness=1e5,
+                       unloading_stiffness=1e7)
+    res = simulate(NonlinearModel([Body("car", 1000.0, 0.0, -10.0)], [e]), 0.03, 1e-4)
+    assert res.state_names("crush")[-1] == "plastic"
+    d_end = float(res.deformation[0, -1])
+    assert rel(res.peaks.permanent_set["crush"], d_end - e.backbone(d_end) / e.unloading_stiffness) <= 1e-12
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_very_stiff_light_bodies_stay_finite():
+    # k = 1e11 N/m on 1 g: omega = 1e7 rad/s; the Taylor terms are stored scaled, so nothing overflows
+    k = 1e11
+    model = NonlinearModel([Body("car", 1.0, 0.0, 0.0), Body("a", 1e-3, 0.0, 1.0)],
+                           [Element("link", "car", "a", k, 0.0), Contact("wall", "barrier", "car", 1e6, gap=50.0)])
+    res = simulate(model, 0.005, 1e-4)
+    assert res.success
+    mu = 1e-3 / (1.0 + 1e-3)
+    amplitude = 1.0 / math.sqrt(k / mu)  # relative speed 1 m/s, undamped
+    assert rel(res.peaks.max["link.deformation"].value, amplitude) <= 1e-9
+    assert rel(-res.peaks.min["link.deformation"].value, amplitude) <= 1e-9
