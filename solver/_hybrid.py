@@ -567,7 +567,7 @@ class ImpactMetrics:
     time_of_dynamic_crush : float
         When it occurs (zero relative velocity) [s].
     time_of_separation : float or None
-        First time after contact that every barrier element is open [s]; None if still in contact.
+        First time after the dynamic crush that every barrier element is open [s]; None if still in contact.
     rebound_velocity : float
         Reference-body velocity away from the barrier at separation, or at the end if none [m/s].
     coefficient_of_restitution : float
