@@ -184,7 +184,8 @@ class ModelSpec(Strict):
                 errors.append(_field_error(("bodies", i, "name"), "duplicate_name", "duplicate body name", b.name))
             names.setdefault(b.name, i)
         seen: set[str] = set()
-        parent = {b.name: b.name for b in self.bodies} | {"world": "world"}
+        world = "*fixed*"  # ground and barrier; not a valid body name
+        parent = {b.name: b.name for b in self.bodies} | {world: world}
 
         def root(x: str) -> str:
             while parent[x] != x:
@@ -217,8 +218,8 @@ class ModelSpec(Strict):
                 except ValueError as exc:
                     errors.append(_field_error(("elements", i), "invalid_law", str(exc).replace("{", "(")
                                                .replace("}", ")"), e.name))
-                fa = "world" if e.front == "barrier" else e.front
-                fb = "world" if e.rear == "ground" else e.rear
+                fa = world if e.front == "barrier" else e.front
+                fb = world if e.rear == "ground" else e.rear
                 parent[root(fa)] = root(fb)
         if not errors and len(self.bodies) > 1:
             roots = {root(b.name) for b in self.bodies}
@@ -242,8 +243,8 @@ def to_solver_element(e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Any:
     if isinstance(e, ContactSpec):
         return Contact(e.name, e.front, e.rear, e.stiffness, e.damping, e.gap)
     ku = math.inf if e.unloading_stiffness == "rigid" else float(e.unloading_stiffness)
-    if e.curve is not None and (e.stiffness is not None or e.yield_force is not None):
-        raise ValueError("give either curve or stiffness/yield_force, not both")
+    if e.curve is not None and (e.stiffness is not None or e.yield_force is not None or e.hardening_stiffness):
+        raise ValueError("give either curve or stiffness/yield_force/hardening_stiffness, not both")
     return ElasticPlastic(e.name, e.front, e.rear, stiffness=e.stiffness, yield_force=e.yield_force,
                           hardening_stiffness=e.hardening_stiffness,
                           curve=tuple((float(d), float(f)) for d, f in e.curve) if e.curve is not None else None,

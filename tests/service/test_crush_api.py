@@ -146,6 +146,12 @@ BAD = [
     ({"model": {"bodies": [{"name": "a", "mass": 1}]}, "vehicle": {}}, ""),
     ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
         {"law": "plastic", "name": "s", "front": "a", "rear": "ground"}]}}, "/model/elements/0"),
+    ({"model": {"bodies": [{"name": "car", "mass": 1}, {"name": "world", "mass": 1}], "elements": [
+        {"law": "contact", "name": "w", "front": "barrier", "rear": "car", "stiffness": 1e5}]}},
+     "/model/bodies/1/name"),
+    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
+        {"law": "elastic_plastic", "name": "c", "front": "barrier", "rear": "a", "curve": [[0, 0], [0.1, 1e4]],
+         "hardening_stiffness": 5e5, "unloading_stiffness": 1e6}]}}, "/model/elements/0"),
 ]
 
 
