@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import BARRIER, FIXED, Body, Element, Load, _finite, check_ends, deformation_map
+from ._model import BARRIER, FIXED, Body, Element, Load, Network, _finite, check_ends, deformation_map
 
 Array = NDArray[np.float64]
 
@@ -167,7 +167,7 @@ def law_of(e: AnyElement) -> str:
 
 
 @dataclass(frozen=True)
-class NonlinearModel:
+class NonlinearModel(Network):
     """A lumped network with piecewise-linear elements, loads and an optional rigid barrier.
 
     Parameters
@@ -219,26 +219,6 @@ class NonlinearModel:
             ok = math.isfinite(kmax / float(self.masses.min())) and math.isfinite(cmax / float(self.masses.min()))
         if not ok:
             raise ValueError("stiffness/mass or damping/mass ratios overflow; check the magnitudes")
-
-    @property
-    def body_names(self) -> tuple[str, ...]:
-        return tuple(b.name for b in self.bodies)
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        return tuple(e.name for e in self.elements)
-
-    @property
-    def masses(self) -> Array:
-        return np.array([b.mass for b in self.bodies], dtype=float)
-
-    @property
-    def x0(self) -> Array:
-        return np.array([b.initial_displacement for b in self.bodies], dtype=float)
-
-    @property
-    def v0(self) -> Array:
-        return np.array([b.initial_velocity for b in self.bodies], dtype=float)
 
     @property
     def barrier_elements(self) -> tuple[int, ...]:

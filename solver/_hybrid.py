@@ -30,12 +30,11 @@ from ._crush import (
 from ._engine import ExoPiece, Piece, _doubling, exo_pieces, grid_size
 from ._model import Element
 from ._simulate import (
-    BODY_QUANTITIES,
-    ELEMENT_QUANTITIES,
     TAYLOR_DEGREE,
     TAYLOR_RADIUS,
     EnergyHistory,
     Extremum,
+    Labelled,
     Peaks,
     _settling,
     extrema_of,
@@ -585,7 +584,7 @@ class ImpactMetrics:
 
 
 @dataclass
-class HybridResult:
+class HybridResult(Labelled):
     """Exact response of a piecewise-linear network on a uniform grid.
 
     Same channels as :class:`SimulationResult` plus ``state`` (per element, codes of
@@ -606,24 +605,6 @@ class HybridResult:
     phases: list[Phase] = field(repr=False)
     events: list[tuple[float, str, str, str]] = field(default_factory=list)
     method: str = "exact-events"
-
-    @property
-    def success(self) -> bool:
-        return self.status == 0
-
-    @property
-    def body_names(self) -> tuple[str, ...]:
-        return self.model.body_names
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        return self.model.element_names
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        names = [f"{b}.{q}" for q in BODY_QUANTITIES for b in self.body_names]
-        names += [f"{e}.{q}" for q in ELEMENT_QUANTITIES for e in self.element_names]
-        return tuple(names)
 
     @property
     def channels(self) -> dict[str, Array]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -133,8 +134,40 @@ class Load:
     pulse: Pulse
 
 
+class Network:
+    """Labels and initial conditions shared by every model (needs ``bodies`` and ``elements``)."""
+
+    bodies: Sequence[Body]
+    elements: Sequence[Any]
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        """Body names in matrix order."""
+        return tuple(b.name for b in self.bodies)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        """Element names in the order of ``D``'s rows."""
+        return tuple(e.name for e in self.elements)
+
+    @property
+    def masses(self) -> NDArray[np.float64]:
+        """Body masses [kg]."""
+        return np.array([b.mass for b in self.bodies], dtype=float)
+
+    @property
+    def x0(self) -> NDArray[np.float64]:
+        """Initial displacements [m]."""
+        return np.array([b.initial_displacement for b in self.bodies], dtype=float)
+
+    @property
+    def v0(self) -> NDArray[np.float64]:
+        """Initial velocities [m/s]."""
+        return np.array([b.initial_velocity for b in self.bodies], dtype=float)
+
+
 @dataclass(frozen=True)
-class LinearModel:
+class LinearModel(Network):
     """A linear lumped-parameter network: ``M x'' + C x' + K x = B u(t)``.
 
     Parameters
@@ -223,16 +256,6 @@ class LinearModel:
         object.__setattr__(self, "B_state", Bz)
 
     @property
-    def body_names(self) -> tuple[str, ...]:
-        """Body names in matrix order."""
-        return tuple(b.name for b in self.bodies)
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        """Element names in the order of ``D``'s rows."""
-        return tuple(e.name for e in self.elements)
-
-    @property
     def stiffnesses(self) -> NDArray[np.float64]:
         """Element spring rates [N/m]."""
         return np.array([e.stiffness for e in self.elements], dtype=float)
@@ -241,16 +264,6 @@ class LinearModel:
     def dampings(self) -> NDArray[np.float64]:
         """Element dashpot coefficients [N s/m]."""
         return np.array([e.damping for e in self.elements], dtype=float)
-
-    @property
-    def x0(self) -> NDArray[np.float64]:
-        """Initial displacements [m]."""
-        return np.array([b.initial_displacement for b in self.bodies], dtype=float)
-
-    @property
-    def v0(self) -> NDArray[np.float64]:
-        """Initial velocities [m/s]."""
-        return np.array([b.initial_velocity for b in self.bodies], dtype=float)
 
     def element_deformation(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Element deformations [m] from body displacements ``x`` (n_bodies, ...)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 import scipy.linalg as sla
@@ -52,8 +52,35 @@ class Extremum:
     time: float
 
 
+class Labelled:
+    """Row labels and status of a result (needs ``model`` and ``status``)."""
+
+    model: Any
+    status: int
+
+    @property
+    def success(self) -> bool:
+        """True when ``status == 0``."""
+        return self.status == 0
+
+    @property
+    def body_names(self) -> tuple[str, ...]:
+        return tuple(self.model.body_names)
+
+    @property
+    def element_names(self) -> tuple[str, ...]:
+        return tuple(self.model.element_names)
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """Names of every body and element channel, ``<name>.<quantity>``."""
+        names = [f"{b}.{q}" for q in BODY_QUANTITIES for b in self.body_names]
+        names += [f"{e}.{q}" for q in ELEMENT_QUANTITIES for e in self.element_names]
+        return tuple(names)
+
+
 @dataclass
-class SimulationResult:
+class SimulationResult(Labelled):
     """Exact response of a linear lumped model on a uniform grid.
 
     Attributes
@@ -96,26 +123,6 @@ class SimulationResult:
     @cached_property
     def force(self) -> Array:
         return self.model.element_force(self.displacement, self.velocity)
-
-    @property
-    def success(self) -> bool:
-        """True when ``status == 0``."""
-        return self.status == 0
-
-    @property
-    def body_names(self) -> tuple[str, ...]:
-        return self.model.body_names
-
-    @property
-    def element_names(self) -> tuple[str, ...]:
-        return self.model.element_names
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        """Names of every body and element channel, ``<name>.<quantity>``."""
-        names = [f"{b}.{q}" for q in BODY_QUANTITIES for b in self.body_names]
-        names += [f"{e}.{q}" for q in ELEMENT_QUANTITIES for e in self.element_names]
-        return tuple(names)
 
     @property
     def channels(self) -> dict[str, Array]:
