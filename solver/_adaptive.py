@@ -150,37 +150,6 @@ class _Laws:
                     out.append(g(1.0, 0.0, -e.permanent_set(dm)))
         return out
 
-    def guards(self, t: float, x: Array, v: Array) -> list[float]:
-        """Switching functions in the order of :func:`solver._hybrid.assemble`'s guards."""
-        F, _ = self.forces(t, x, v)
-        d, dd = self.D @ x, self.D @ v
-        out: list[float] = []
-        for j, e in enumerate(self.model.elements):
-            md, clip = self.cfg.modes[j], self.cfg.clip[j]
-            if isinstance(e, Contact):
-                if md == OPEN and clip:
-                    out += [e.stiffness * (d[j] - e.gap) + e.damping * dd[j], e.gap - d[j]]
-                elif md == OPEN:
-                    out.append(d[j] - e.gap)
-                else:
-                    out.append(-F[j])
-            elif isinstance(e, ElasticPlastic):
-                dm = self.cfg.dmax[j]
-                if md in (ELASTIC, PLASTIC):
-                    if self.cfg.segs[j] + 1 < len(e.points):
-                        out.append(d[j] - e.points[self.cfg.segs[j] + 1])
-                    out.append(-dd[j])
-                elif md == UNLOADING:
-                    out += [d[j] - dm, -F[j]]
-                elif md == LOCKED:
-                    out += [F[j] - e.backbone(dm), -F[j]]
-                elif clip:
-                    ku = e.unloading_stiffness
-                    out += [e.backbone(dm) + ku * (d[j] - dm) + e.damping * dd[j], e.permanent_set(dm) - d[j]]
-                else:
-                    out.append(d[j] - e.permanent_set(dm))
-        return out
-
 
 def _exo_state(ex: ExoPiece, s: float) -> Array:
     """Closed-form exosystem state: ``[1, s]`` for polynomial terms, ``[sin, cos](w s)`` for sines."""

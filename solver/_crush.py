@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import BARRIER, FIXED, Body, Element, Load, Network, _finite, check_ends, deformation_map
+from ._model import BARRIER, Body, Element, Load, Network, _finite, check_ends, deformation_map
 
 Array = NDArray[np.float64]
 
@@ -187,25 +187,9 @@ class NonlinearModel(Network):
     D: Array = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
-        if not bodies:
-            raise ValueError("a model needs at least one body")
-        object.__setattr__(self, "bodies", bodies)
-        object.__setattr__(self, "elements", elements)
-        object.__setattr__(self, "loads", loads)
+        self._freeze_and_check()
+        bodies, elements = self.bodies, self.elements
         names = [b.name for b in bodies]
-        if len(set(names)) != len(names):
-            raise ValueError("duplicate body name")
-        enames = [e.name for e in elements]
-        if len(set(enames)) != len(enames):
-            raise ValueError("duplicate element name")
-        for e in elements:
-            for end in (e.front, e.rear):
-                if end not in FIXED and end not in names:
-                    raise ValueError(f"element {e.name!r} references unknown body {end!r}")
-        for ld in loads:
-            if ld.body not in names:
-                raise ValueError(f"load references unknown body {ld.body!r}")
         ref = self.reference_body
         if ref is None:
             ref = "chassis" if "chassis" in names else max(bodies, key=lambda b: b.mass).name

@@ -169,14 +169,12 @@ class System:
         if width > self.ak_width or self.ak.shape[0] < _degree(self.rho * width) + 3:
             w = max(width, self.ak_width, self.hs)
             p = _degree(self.rho * w)
-            if self.lin is not None:
-                # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
-                P = self.lin.powers(p + 3, w)
-                ak = P.copy()
-                ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
-                self.ak = ak
-            else:
-                self.ak = _scaled_powers(self.A * w, p + 3)
+            assert self.lin is not None
+            # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
+            P = self.lin.powers(p + 3, w)
+            ak = P.copy()
+            ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
+            self.ak = ak
             self.ak_width = w
             self.gk = (self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1)
         return _degree(self.rho * width)
@@ -475,40 +473,21 @@ def _horner(c: list[float], x: float) -> tuple[float, float, float]:
     return f, df, d2
 
 
-def _root(c: list[float], lo: float, hi: float) -> float:
-    """Root of the polynomial in [lo, hi] with p(lo) <= 0 < p(hi): safeguarded Newton to 1e-14."""
+def _root(c: list[float], lo: float, hi: float, order: int = 0) -> float:
+    """Root in [lo, hi] of the polynomial (``order=0``) or of its derivative (``order=1``, a maximum there),
+    negative at ``lo`` and positive at ``hi`` for ``order=0`` (the reverse for ``order=1``): safeguarded Newton
+    to 1e-14."""
+    sign = 1.0 if order == 0 else -1.0
     x = 0.5 * (lo + hi)
     for _ in range(100):
-        f, df, _ = _horner(c, x)
+        f, df = _horner(c, x)[order:order + 2]
         if f == 0.0:
             break
-        if f < 0:
+        if sign * f < 0:
             lo = x
         else:
             hi = x
         new = x - f / df if df != 0.0 else math.nan
-        if not lo <= new <= hi:
-            new = 0.5 * (lo + hi)
-        elif abs(new - x) <= 1e-14:
-            return new
-        x = new
-        if hi - lo <= 1e-14:
-            break
-    return x
-
-
-def _maximum(c: list[float], lo: float, hi: float) -> float:
-    """A local maximum of the polynomial in [lo, hi] where its derivative falls from > 0 to <= 0."""
-    x = 0.5 * (lo + hi)
-    for _ in range(100):
-        _, df, d2 = _horner(c, x)
-        if df == 0.0:
-            break
-        if df > 0:
-            lo = x
-        else:
-            hi = x
-        new = x - df / d2 if d2 != 0.0 else math.nan
         if not lo <= new <= hi:
             new = 0.5 * (lo + hi)
         elif abs(new - x) <= 1e-14:
@@ -541,7 +520,7 @@ def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) 
             if k >= first:
                 break
             lo = float(_SIG[k - 1]) if k else 0.0
-            xm = _maximum(c, lo, float(_SIG[k]))
+            xm = _root(c, lo, float(_SIG[k]), order=1)
             if _horner(c, xm)[0] > 0:
                 out[g] = _root(c, lo, xm) * width
                 break

@@ -135,10 +135,36 @@ class Load:
 
 
 class Network:
-    """Labels and initial conditions shared by every model (needs ``bodies`` and ``elements``)."""
+    """Validation, labels and initial conditions shared by every model (``bodies``, ``elements``, ``loads``)."""
 
     bodies: Sequence[Body]
     elements: Sequence[Any]
+    loads: Sequence[Load]
+
+    def _freeze_and_check(self) -> None:
+        """Store the sequences as tuples; reject empty models, duplicate names and dangling references."""
+        bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
+        if not bodies:
+            raise ValueError("a model needs at least one body")
+        object.__setattr__(self, "bodies", bodies)
+        object.__setattr__(self, "elements", elements)
+        object.__setattr__(self, "loads", loads)
+        index: set[str] = set()
+        for b in bodies:
+            if b.name in index:
+                raise ValueError(f"duplicate body name {b.name!r}")
+            index.add(b.name)
+        names: set[str] = set()
+        for e in elements:
+            if e.name in names:
+                raise ValueError(f"duplicate element name {e.name!r}")
+            names.add(e.name)
+            for end in (e.front, e.rear):
+                if end not in FIXED and end not in index:
+                    raise ValueError(f"element {e.name!r} references unknown body {end!r}")
+        for ld in loads:
+            if ld.body not in index:
+                raise ValueError(f"load references unknown body {ld.body!r}")
 
     @property
     def body_names(self) -> tuple[str, ...]:
@@ -206,32 +232,13 @@ class LinearModel(Network):
     z0_state: NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        bodies, elements, loads = tuple(self.bodies), tuple(self.elements), tuple(self.loads)
-        if not bodies:
-            raise ValueError("a model needs at least one body")
-        object.__setattr__(self, "bodies", bodies)
-        object.__setattr__(self, "elements", elements)
-        object.__setattr__(self, "loads", loads)
-        index = {}
-        for i, b in enumerate(bodies):
-            if b.name in index:
-                raise ValueError(f"duplicate body name {b.name!r}")
-            index[b.name] = i
-        names = set()
-        for e in elements:
-            if e.name in names:
-                raise ValueError(f"duplicate element name {e.name!r}")
-            names.add(e.name)
-            for end in (e.front, e.rear):
-                if end not in FIXED and end not in index:
-                    raise ValueError(f"element {e.name!r} references unknown body {end!r}")
-        for ld in loads:
-            if ld.body not in index:
-                raise ValueError(f"load references unknown body {ld.body!r}")
+        self._freeze_and_check()
+        bodies, elements, loads = self.bodies, self.elements, self.loads
         n = len(bodies)
         D = deformation_map([b.name for b in bodies], [(e.front, e.rear) for e in elements])
         k = np.array([e.stiffness for e in elements])
         c = np.array([e.damping for e in elements])
+        index = {b.name: i for i, b in enumerate(bodies)}
         B = np.zeros((n, len(loads)))
         for j, ld in enumerate(loads):
             B[index[ld.body], j] = 1.0
