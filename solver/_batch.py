@@ -220,15 +220,17 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
 
 _DEATH = 30.0  # a mode whose amplitude fell by e**-30 can no longer shape extrema
 _SPACING = math.pi / 4  # search points per radian of the fastest live oscillation
-_START = 17  # points in the first step of a piece
+_START = 17  # uniform points in the first step of a piece
+_OCTAVES = 24  # and points at 2**-k of that step, k = 1.._OCTAVES, for extrema arbitrarily close to its start
+_FIRST = np.concatenate([[0.0], 2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _START) / (_START - 1)])
 
 
-def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array, Array]:
-    """Split [0, length] at t_f: fine spacing while fast modes live, coarse after; returns (t_f, w0, w1).
+def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array]:
+    """Split [0, length] where modes die; returns segment bounds (S, J+1) and spacings' rates (S, J).
 
-    The spacing follows the fastest live time scale ``|mu|`` (not only oscillation: a sum of real
-    exponentials also has extrema). A mode is live until its largest share of any channel has
-    decayed below 1e-12 of that channel's largest modal amplitude.
+    Within each segment the search follows the fastest live time scale ``|mu|`` (not only
+    oscillation: a sum of real exponentials also has extrema). A mode is live until its largest share
+    of any channel has decayed below 1e-12 of that channel's largest modal amplitude.
     """
     om = np.abs(mu)
     rate = -mu.real
@@ -237,37 +239,50 @@ def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array, Arr
     with np.errstate(divide="ignore"):
         life = np.maximum(np.log(np.maximum(rel, 1e-300) / 1e-12), 0.0)
         death = np.where(rate > 0, life / np.maximum(rate, 1e-300), np.where(rel > 0, np.inf, 0.0))
-    cand = np.concatenate([np.zeros((mu.shape[0], 1)), np.minimum(death, length[:, None])], axis=1)
-    alive = death[:, None, :] > cand[:, :, None]  # (S, C, K)
-    om_after = np.max(np.where(alive, om[:, None, :], 0.0), axis=2)  # (S, C)
-    om0 = np.max(np.where(death > 0, om, 0.0), axis=1)
-    cost = cand * om0[:, None] + (length[:, None] - cand) * om_after
-    j = np.argmin(cost, axis=1)
-    r = np.arange(mu.shape[0])
-    return cand[r, j], om0, om_after[r, j]
+    cut = np.sort(np.minimum(death, length[:, None]), axis=1)
+    bounds = np.concatenate([np.zeros((mu.shape[0], 1)), cut, length[:, None]], axis=1)  # (S, K+2)
+    alive = death[:, None, :] > bounds[:, :-1, None]  # (S, K+1, K): live at a segment's start
+    return bounds, np.max(np.where(alive, om[:, None, :], 0.0), axis=2)
 
 
-def _grid(mu: CArray, tf: Array, length: Array, w0: Array, w1: Array) -> tuple[Array, CArray]:
-    """Search times (S, M) and exponentials (S, K, M) on two uniform windows, the first step subdivided.
+def _steps(bounds: Array, om: Array) -> Array:
+    """Search steps in each segment (S, J): enough for ``_SPACING`` per radian, one at least if not empty."""
+    span = np.diff(bounds, axis=1)
+    return np.where(span > 0, np.maximum(np.ceil(span * om / _SPACING), 1.0), 0.0)
 
-    A channel that starts at rest (zero derivative) can turn twice within its first step, so that step
-    gets ``_START`` points of its own. The times then go back once (to the start of the first window);
-    that interval has negative width and is never a bracket.
+
+def _grid(mu: CArray, bounds: Array, steps: Array) -> tuple[Array, CArray]:
+    """Search times (S, M) and exponentials (S, K, M), piecewise uniform over the segments.
+
+    A channel that starts at rest (zero derivative) can turn twice within its first step, at a time
+    scale set by the load and the initial state rather than by any mode, so that step gets points of its
+    own: uniform, and at every octave toward its start. The times then go back once (to the start of the
+    piece); that interval has negative width and is never a bracket. Rows with fewer steps end with
+    repeated points (zero width).
     """
-    Ma = int(min(_MAX_SEARCH, math.ceil(float(np.max(tf * w0, initial=0.0)) / _SPACING) + 2))
-    Mb = int(min(_MAX_SEARCH, math.ceil(float(np.max((length - tf) * w1, initial=0.0)) / _SPACING) + 2))
     S, K = mu.shape
-    E = np.empty((S, K, _START + Ma + Mb), complex)
-    times = np.empty((S, _START + Ma + Mb))
-    zero = np.zeros_like(tf)
-    first = np.where(tf > 0, tf / (Ma - 1), (length - tf) / (Mb - 1))
-    for a, b, M, off in ((zero, first, _START, 0), (zero, tf, Ma, _START), (tf, length, Mb, _START + Ma)):
-        ds = (b - a) / (M - 1)
-        blk = E[:, :, off:off + M]
-        blk[:, :, 0] = np.exp(mu * a[:, None])
-        blk[:, :, 1:] = np.exp(mu * ds[:, None])[:, :, None]
-        np.cumprod(blk, axis=2, out=blk)
-        times[:, off:off + M] = a[:, None] + ds[:, None] * np.arange(M)[None, :]
+    total = steps.sum(axis=1)
+    M = int(total.max(initial=0.0)) + 1
+    J = steps.shape[1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ds = np.where(steps > 0, np.diff(bounds, axis=1) / np.maximum(steps, 1.0), 0.0)
+    ds = np.concatenate([ds, np.zeros((S, 1))], axis=1)  # past the last segment: no step
+    counts = np.concatenate([steps, (M - 1 - total)[:, None]], axis=1).astype(np.int64)
+    seg = np.repeat(np.tile(np.arange(J + 1), S), counts.ravel()).reshape(S, M - 1)  # segment of each step
+    dt = np.take_along_axis(ds, seg, axis=1)  # (S, M-1)
+    F = _FIRST.size
+    E = np.empty((S, K, F + M), complex)
+    times = np.empty((S, F + M))
+    times[:, :F] = (dt[:, 0] if M > 1 else np.zeros(S))[:, None] * _FIRST[None, :]
+    E[:, :, :F] = np.exp(mu[:, :, None] * times[:, None, :F])
+    ratio = np.exp(mu[:, :, None] * ds[:, None, :]).reshape(-1)  # (S * K * (J+1),)
+    flat = seg[:, None, :] + (J + 1) * np.arange(S * K).reshape(S, K, 1)
+    blk = E[:, :, F:]
+    blk[:, :, 0] = 1.0
+    blk[:, :, 1:] = ratio[flat]
+    np.cumprod(blk, axis=2, out=blk)
+    times[:, F] = 0.0
+    np.cumsum(dt, axis=1, out=times[:, F + 1:])
     return times, E
 
 
@@ -299,7 +314,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's
     best = {sgn: (np.full((S, nch), -np.inf), np.zeros((S, nch))) for sgn in (1.0, -1.0)}
     cands: list[dict[str, Any]] = []
-    Kmax = N + 2
     for pc in _pulse_pieces(kind, F, T, end_time):
         R = pc.nu.shape[1]
         mu = np.concatenate([lam, pc.nu], axis=1)  # (S, K)
@@ -334,9 +348,12 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         length = pc.length.copy()
         if R == 0 and not poly:
             length = np.minimum(length, _cutoff(coef_h[:, :nch], mu_h, best, length, want))
-        tf, w0, w1 = _windows(mu_h, coef_h[:, :nch], length)
-        for sel in _buckets(tf * w0 + (length - tf) * w1):
-            sg, E = _grid(mu_h[sel], tf[sel], length[sel], w0[sel], w1[sel])
+        bounds, om = _windows(mu_h, coef_h[:, :nch], length)
+        steps = _steps(bounds, om)
+        total = steps.sum(axis=1)
+        bad |= total > _MAX_SEARCH
+        for sel in _buckets(np.where(total > _MAX_SEARCH, 1.0, total)):
+            sg, E = _grid(mu_h[sel], bounds[sel], np.where((total[sel] > _MAX_SEARCH)[:, None], 0.0, steps[sel]))
             cs = coef_h[sel]
             if cs.shape[1] <= 8:  # few channels: a complex product beats splitting E into real and imaginary
                 Y = np.matmul(cs, E).real
@@ -371,12 +388,11 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
                 si, ci, ki, gl, gr, wd, bound = (x[keep] for x in (si, ci, ki, gl, gr, wd, bound))
                 if si.size == 0:
                     continue
-                padc = ((0, 0), (0, Kmax - E.shape[1]))
+                e0 = E[si, :, ki]
                 cands.append({
                     "scen": sel[si], "ch": ci, "sgn": np.full(si.size, sgn), "bound": bound,
                     "tl": sg[si, ki], "width": wd, "gl": gl, "gr": gr, "start": pc.start[sel][si],
-                    "e0": np.pad(E[si, :, ki], padc), "mu": np.pad(mu_h[sel][si], padc),
-                    "cd": np.pad(cs[si, nch + ci], padc), "cv": np.pad(cs[si, ci], padc),
+                    "mu": mu_h[sel][si], "cd": cs[si, nch + ci] * e0, "cv": cs[si, ci] * e0,
                     "d0": cst[sel][si, nch + ci], "d1": lin[sel][si, nch + ci],
                     "v0": cst[sel][si, ci], "v1": lin[sel][si, ci],
                 })
@@ -384,7 +400,9 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
     if cands:
-        C = {key: np.concatenate([c[key] for c in cands]) for key in cands[0]}
+        width = max(c["mu"].shape[1] for c in cands)
+        C = {key: np.concatenate([c[key] if c[key].ndim == 1 else np.pad(c[key], ((0, 0), (0, width - c[key].shape[1])))
+                                  for c in cands]) for key in cands[0]}
         up = C["sgn"] > 0
         need = np.where(up, best[1.0][0][C["scen"], C["ch"]], best[-1.0][0][C["scen"], C["ch"]])
         keep = C["bound"] >= need
@@ -453,7 +471,7 @@ def _buckets(need: Array) -> list[NDArray[np.int_]]:
 def _refine(C: dict[str, Any]) -> tuple[Array, Array]:
     """Safeguarded Newton on each candidate's derivative in [tl, tl + width]; returns (local time, value)."""
     sgn, tl, width = C["sgn"], C["tl"], C["width"]
-    e0, mu, cd = C["e0"], C["mu"], C["cd"]
+    mu, cd = C["mu"], C["cd"]
     d0, d1 = C["d0"], C["d1"]
     gl, gr = C["gl"], C["gr"]
     lo, hi = np.zeros_like(tl), width.copy()
@@ -465,7 +483,7 @@ def _refine(C: dict[str, Any]) -> tuple[Array, Array]:
         if act.size == 0:
             break
         t_a = tau[act]
-        ce = cd[act] * e0[act] * np.exp(mu[act] * t_a[:, None])
+        ce = cd[act] * np.exp(mu[act] * t_a[:, None])
         s_a = sgn[act]
         g = s_a * (ce.sum(axis=1).real + d0[act] + d1[act] * (tl[act] + t_a))
         dg = s_a * ((ce * mu[act]).sum(axis=1).real + d1[act])
@@ -482,7 +500,7 @@ def _refine(C: dict[str, Any]) -> tuple[Array, Array]:
         done = conv | (hi[act] - lo[act] <= tol)
         tau[act] = new
         act = act[~done]
-    val = sgn * ((C["cv"] * e0 * np.exp(mu * tau[:, None])).sum(axis=1).real + C["v0"] + C["v1"] * (tl + tau))
+    val = sgn * ((C["cv"] * np.exp(mu * tau[:, None])).sum(axis=1).real + C["v0"] + C["v1"] * (tl + tau))
     return tl + tau, val
 
 
