@@ -315,10 +315,10 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
     """Augmented states per piece on the grid used to bracket extrema, their times and spectral radii."""
     h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
     eig = [np.linalg.eigvals(pc.A) for pc in res.pieces]
-    w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
     rho = [float(np.max(np.abs(e), initial=0.0)) for e in eig]
-    # brackets narrow enough to hold one extremum per oscillation and for the Taylor refinement
-    r = max(1, math.ceil(w * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
+    # brackets narrow enough to hold one extremum per radian of the fastest time scale |lambda| (a sum of
+    # real exponentials has extrema too, as does an oscillation) and for the Taylor refinement
+    r = max(1, math.ceil(max(rho) * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
     if r == 1:
         times = [res.t[pc.first:pc.first + pc.count] for pc in res.pieces]
@@ -407,6 +407,46 @@ def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extr
                       blocks, times, rho)
 
 
+_FIRST_STEP = 16  # uniform sub-intervals of a piece's first search step
+_OCTAVES = 24  # and points at 2**-k of it, k = 1.._OCTAVES
+
+
+def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Array, Array]:
+    """Insert states inside the first search step of a piece: uniform, and at every octave toward its start.
+
+    A channel that starts a piece at rest (zero derivative) can turn twice within that step, at a time
+    scale set by the load and the initial state rather than by any mode, which the derivative's signs at
+    the step's two ends do not show.
+    """
+    pos = np.nonzero(np.diff(ts) > 0)[0]
+    if pos.size == 0:
+        return S, ts
+    i = int(pos[0])
+    width = float(ts[i + 1] - ts[i])
+    frac = np.concatenate([2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _FIRST_STEP) / _FIRST_STEP])
+    x = rho * width
+    if x <= TAYLOR_RADIUS:
+        # z(sigma w) = sum_j (A w)^j z / j! sigma^j, the Krylov rows built by doubling
+        p = next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(max(x, 1e-3)) - math.lgamma(q + 1) < -41.0),
+                 TAYLOR_DEGREE)
+        K = np.empty((p + 1, S.shape[0]))
+        K[0] = S[:, i]
+        step = (A * width).T
+        filled = 1
+        while filled <= p:
+            k = min(filled, p + 1 - filled)
+            np.dot(K[:k], step, out=K[filled:filled + k])
+            filled += k
+            if filled <= p:
+                step = step @ step
+        K /= np.cumprod(np.concatenate([[1.0], np.arange(1.0, p + 1)]))[:, None]
+        inner = (K.T @ (frac[None, :] ** np.arange(p + 1.0)[:, None]))
+    else:
+        inner = np.einsum("kij,j->ik", sla.expm(A[None] * (width * frac)[:, None, None]), S[:, i])
+    return (np.column_stack([S[:, :i + 1], inner, S[:, i + 1:]]),
+            np.concatenate([ts[:i + 1], ts[i] + width * frac, ts[i + 1:]]))
+
+
 def extrema_of(names: tuple[str, ...], pieces: list[Piece], maps: list[Array], blocks: list[Array],
                times: list[Array], rho: list[float]) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact extrema of ``maps[i] @ z(t)`` over every piece, from states ``blocks[i]`` on a search grid.
@@ -421,6 +461,7 @@ def extrema_of(names: tuple[str, ...], pieces: list[Piece], maps: list[Array], b
         assert pc.z_start is not None and pc.z_end is not None
         S = np.column_stack([pc.z_start[:, None], Z, pc.z_end[:, None]])
         ts = np.concatenate([[pc.start], tg, [pc.end]])
+        S, ts = _subdivide_first_step(pc.A, S, ts, rho[pi])
         Y, Yd = C @ S, (C @ pc.A) @ S
         dt = np.diff(ts)
         neg = Yd <= 0

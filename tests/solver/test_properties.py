@@ -344,3 +344,47 @@ def test_batch_falls_back_on_defective_models():
 
 def test_paper_parameters_are_table_1():
     assert PAPER_PARAMETERS["M3"] == 250.0 and PAPER_PARAMETERS["k3L"] == PAPER_PARAMETERS["k3R"] == 1e5
+
+
+def test_single_run_finds_a_minimum_inside_its_first_search_step():
+    # seeded fuzz of batch_peaks against simulate (seed 12, trial 366): an overdamped chain released from
+    # rest dips to its minimum 0.28 ms after t = 0, inside the first 1 ms step; simulate's old grid (spaced by
+    # oscillation only, first step not subdivided) reported the initial value, 7.7e-4 too high
+    bodies = [Body("b0", 3.647775180703546, -0.009982005079645917, 0.0),
+              Body("b1", 8.339488619674155, -0.015100648851330969, 0.0),
+              Body("b2", 100.50300347621882, 0.0, 0.10750367841395406)]
+    els = [Element("e0", "b0", "b1", 2745225.540748752, 9493.45513165733),
+           Element("e1", "b1", "b2", 5080781.492347809, 6509.310211880029),
+           Element("e2", "b2", "ground", 277.11399552128313, 1668.855561610543)]
+    m = LinearModel(bodies, els, [Load("b1", make_pulse("rectangular", peak_force=906.2380523438165,
+                                                         duration=0.09285651635676313))])
+    coarse = simulate(m, 0.2, 1e-3).peaks.min["b0.displacement"]
+    dense = simulate(m, 0.2, 1e-6)
+    sampled = float(dense.displacement[0].min())
+    assert sampled < m.x0[0] - 4e-5  # the dip is real, far beyond rounding
+    assert coarse.value <= sampled + 1e-15
+    assert coarse.value == pytest.approx(dense.peaks.min["b0.displacement"].value, rel=1e-9, abs=0)
+    assert coarse.time == pytest.approx(float(dense.t[np.argmin(dense.displacement[0])]), abs=1e-6)
+    bp = batch_peaks(m, end_time=0.2, channels=["b0.displacement"], extrema=["min"])
+    assert bp.min[0, 0] == pytest.approx(coarse.value, rel=1e-9, abs=0)
+
+
+def test_peaks_find_a_maximum_the_load_makes_right_after_the_start():
+    # seeded fuzz (seed 14, trial 183): b1 starts at rest and its displacement peaks 0.32 ms later, when the
+    # ramping half-sine overcomes the springs; no mode is faster than 140 rad/s, so the spacing rule alone
+    # cannot see it; the batch found a lower maximum 27 us later and simulate kept the initial value
+    bodies = [Body("b0", 1.2272302046221528, 0.008143500514952592, 1.9991118660167224),
+              Body("b1", 0.20080236414383437, 0.013762020180847379, 0.0)]
+    els = [Element("e0", "b0", "b1", 672.8438019302142, 28.735591810880877),
+           Element("e1", "b1", "ground", 374.931632857159, 0.0017353634578384511),
+           Element("g0", "b0", "ground", 202.90477880406408, 60.357308308694314)]
+    m = LinearModel(bodies, els, [Load("b1", make_pulse("half_sine", peak_force=-20840.654096805436,
+                                                         duration=0.22209778122972165))])
+    dense = simulate(m, 0.002, 1e-7)
+    sampled = float(dense.displacement[1].max())
+    assert sampled > m.x0[1] + 4e-6
+    coarse = simulate(m, 1.0, 1e-3).peaks.max["b1.displacement"]
+    bp = batch_peaks(m, end_time=1.0, channels=["b1.displacement"], extrema=["max"])
+    for value, time in ((coarse.value, coarse.time), (bp.max[0, 0], bp.t_max[0, 0])):
+        assert sampled - 1e-15 <= value <= sampled + 1e-9 * sampled
+        assert time == pytest.approx(float(dense.t[np.argmax(dense.displacement[1])]), abs=2e-7)
