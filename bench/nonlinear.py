@@ -25,15 +25,24 @@ from solver import barrier_four_mass, simulate, simulate_adaptive  # noqa: E402
 END, H = 0.15, 1e-4  # the barrier-four-mass preset's grid
 
 
-def per_call(fn, repeat: int, number: int) -> float:
-    """Median over ``repeat`` rounds of the mean time of ``number`` calls [s]."""
-    rounds = []
-    for _ in range(repeat):
+def interleaved(fast, slow, rounds: int, number: int) -> tuple[float, float, float]:
+    """Per-call times of ``fast`` (``number`` calls a round) and ``slow`` (one call), alternated round by round.
+
+    Returns the median of each and the median of the per-round ratios: a machine whose speed drifts
+    during the run moves both sides of a round together.
+    """
+    tf, ts, ratio = [], [], []
+    for _ in range(rounds):
         t0 = time.perf_counter()
         for _ in range(number):
-            fn()
-        rounds.append((time.perf_counter() - t0) / number)
-    return statistics.median(rounds)
+            fast()
+        t1 = time.perf_counter()
+        slow()
+        t2 = time.perf_counter()
+        tf.append((t1 - t0) / number)
+        ts.append(t2 - t1)
+        ratio.append(ts[-1] / tf[-1])
+    return statistics.median(tf), statistics.median(ts), statistics.median(ratio)
 
 
 def main() -> None:
@@ -56,18 +65,17 @@ def main() -> None:
     assert ref13.dynamic_crush is not None and ref12.dynamic_crush is not None
     ref = ref13.dynamic_crush
     ref_unc = abs(ref13.dynamic_crush - ref12.dynamic_crush)
-    t_exact = per_call(exact, repeat=7, number=10)
-    t_ivp = per_call(baseline, repeat=3, number=1)
+    t_exact, t_ivp, speed = interleaved(exact, baseline, rounds=9, number=10)
     err_exact, err_ivp = abs(crush - ref), abs(crush_ivp - ref)
     res = simulate(model, END, H)
     print(f"barrier-four-mass, {END} s at {H * 1e3:g} ms ({res.t.size} samples), {len(res.events)} switching events")
     print(f"  exact event solver      {t_exact * 1e3:8.2f} ms/run   dynamic crush {crush:.15f} m")
-    print(f"  solve_ivp RK45 1e-8     {t_ivp * 1e3:8.2f} ms/run   dynamic crush {crush_ivp:.15f} m")
+    print(f"  solve_ivp RK45 1e-8     {t_ivp * 1e3:8.2f} ms/run   dynamic crush {crush_ivp:.15f} m   "
+          f"(median ratio of 9 alternated rounds {speed:.1f}x)")
     print(f"  reference DOP853 1e-13                       dynamic crush {ref:.15f} m "
           f"(uncertainty {ref_unc:.1e} m from rtol 1e-12)")
     print(f"  difference in dynamic crush, solve_ivp - exact: {crush_ivp - crush:+.3e} m")
     print(f"  error vs reference: exact {err_exact:.1e} m, solve_ivp {err_ivp:.1e} m")
-    speed = t_ivp / t_exact
     accuracy = err_ivp / max(err_exact, ref_unc, 1e-300)
     print(f"GOAL speed_vs_solve_ivp_events: {speed:.1f}x (goal >= 20x) {'met' if speed >= 20 else 'missed'}")
     print(f"GOAL accuracy_vs_solve_ivp_events: {accuracy:.0f}x (goal >= 1000x) "

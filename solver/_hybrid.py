@@ -166,7 +166,7 @@ class System:
         The terms are stored scaled, ``(A w)^k / k!`` for a reference width ``w >= width``, so that they stay
         finite for stiff systems (``A^k`` alone overflows).
         """
-        if width > self.ak_width or self.ak.shape[0] < _degree(self.rho * width) + 3:
+        if width > self.ak_width * (1 + 1e-12) or self.ak.shape[0] < _degree(self.rho * width) + 3:
             w = max(width, self.ak_width, self.hs)
             p = _degree(self.rho * w)
             assert self.lin is not None
@@ -473,14 +473,26 @@ def _horner(c: list[float], x: float) -> tuple[float, float, float]:
     return f, df, d2
 
 
-def _root(c: list[float], lo: float, hi: float, order: int = 0) -> float:
+def _horner1(c: list[float], x: float) -> tuple[float, float]:
+    """Value and first derivative of the polynomial with coefficients ``c`` (highest degree first)."""
+    f = df = 0.0
+    for a in c:
+        df = df * x + f
+        f = f * x + a
+    return f, df
+
+
+def _root(c: list[float], lo: float, hi: float, order: int = 0, start: float | None = None) -> float:
     """Root in [lo, hi] of the polynomial (``order=0``) or of its derivative (``order=1``, a maximum there),
     negative at ``lo`` and positive at ``hi`` for ``order=0`` (the reverse for ``order=1``): safeguarded Newton
-    to 1e-14."""
+    to 1e-14 from ``start`` (default the midpoint)."""
     sign = 1.0 if order == 0 else -1.0
-    x = 0.5 * (lo + hi)
+    x = 0.5 * (lo + hi) if start is None or not lo <= start <= hi else start
     for _ in range(100):
-        f, df = _horner(c, x)[order:order + 2]
+        if order == 0:
+            f, df = _horner1(c, x)
+        else:
+            f, df = _horner(c, x)[1:]
         if f == 0.0:
             break
         if sign * f < 0:
@@ -498,6 +510,13 @@ def _root(c: list[float], lo: float, hi: float, order: int = 0) -> float:
     return x
 
 
+def _secant(lo: float, hi: float, f_lo: float, f_hi: float) -> float:
+    """Where the chord through (lo, f_lo) and (hi, f_hi) crosses zero (the midpoint if it does not)."""
+    d = f_hi - f_lo
+    x = lo - f_lo * (hi - lo) / d if d != 0.0 else math.nan
+    return x if lo < x < hi else 0.5 * (lo + hi)
+
+
 def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) -> Array:
     """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series.
 
@@ -507,25 +526,28 @@ def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) 
     p = sys.series(width)
     cy = (sys.gk[:p + 1, gi, :] @ z) * sys.taylor(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
     cy[0] -= tol
-    vals = _sample_powers(p) @ cy  # (16, ng)
+    vals = np.vstack([cy[:1], _sample_powers(p) @ cy])  # at sigma = 0, 1/16, .., 1: (17, ng)
     slopes = np.vstack([cy[1:2], _sample_powers(p - 1) @ (cy[1:] * np.arange(1.0, p + 1)[:, None])])  # (17, ng)
+    pos = vals[1:] > 0
+    first = np.where(pos.any(axis=0), pos.argmax(axis=0), 16)
+    # local maxima before the first positive sample: an excursion above zero between samples
+    turns = (slopes[:-1] > 0) & (slopes[1:] <= 0) & (np.arange(16)[:, None] < first[None, :])
     out = np.full(gi.size, np.nan)
-    for g in range(gi.size):
+    for g in np.nonzero((first < 16) | turns.any(axis=0))[0]:
         c = cy[::-1, g].tolist()  # highest degree first, for Horner
-        pos = vals[:, g] > 0
-        first = int(np.argmax(pos)) if pos.any() else 16
-        # local maxima before the first positive sample: an excursion above zero between samples
-        sl = slopes[:, g]
-        for k in np.nonzero((sl[:-1] > 0) & (sl[1:] <= 0))[0]:
-            if k >= first:
+        fg = int(first[g])
+        for k in np.nonzero(turns[:, g])[0]:
+            if k >= fg:
                 break
-            lo = float(_SIG[k - 1]) if k else 0.0
-            xm = _root(c, lo, float(_SIG[k]), order=1)
-            if _horner(c, xm)[0] > 0:
-                out[g] = _root(c, lo, xm) * width
+            lo, hi = (float(_SIG[k - 1]) if k else 0.0), float(_SIG[k])
+            xm = _root(c, lo, hi, order=1, start=_secant(lo, hi, float(slopes[k, g]), float(slopes[k + 1, g])))
+            vm = _horner1(c, xm)[0]
+            if vm > 0:
+                out[g] = _root(c, lo, xm, start=_secant(lo, xm, float(vals[k, g]), vm)) * width
                 break
-        if math.isnan(out[g]) and first < 16:
-            out[g] = _root(c, float(_SIG[first - 1]) if first else 0.0, float(_SIG[first])) * width
+        if math.isnan(out[g]) and fg < 16:
+            lo, hi = (float(_SIG[fg - 1]) if fg else 0.0), float(_SIG[fg])
+            out[g] = _root(c, lo, hi, start=_secant(lo, hi, float(vals[fg, g]), float(vals[fg + 1, g]))) * width
     return out
 
 
