@@ -109,9 +109,10 @@ class System:
             # <= row sums of |M^-1 C|; the pulse exosystem adds its own frequencies
             n = self.n_bodies
             acc = self.A[n:2 * n]
-            w2 = float(np.max(np.abs(acc[:, :n]).sum(axis=1), initial=0.0))
-            cr = float(np.max(np.abs(acc[:, n:2 * n]).sum(axis=1), initial=0.0))
-            wx = float(np.max(np.abs(self.A[2 * n:-1, 2 * n:-1]), initial=0.0))
+            rows = np.abs(acc[:, :2 * n]).reshape(n, 2, n).sum(axis=2)  # (n, [stiffness, damping])
+            w2, cr = (float(v) for v in rows.max(axis=0)) if n else (0.0, 0.0)
+            ex = np.abs(self.A[2 * n:-1, 2 * n:-1])
+            wx = float(ex.max()) if ex.size else 0.0
             w = max(math.sqrt(w2) + 0.5 * cr, wx)
             self._spectrum = (max(w, cr), w)
             if self.lin is not None:
@@ -149,6 +150,11 @@ class System:
     @functools.cached_property
     def guards_A(self) -> Array:
         return self.guards @ self.A
+
+    @functools.cached_property
+    def guards_both(self) -> Array:
+        """Guards and their rates as columns, shape (Na, 2 n_guards)."""
+        return np.ascontiguousarray(np.vstack([self.guards, self.guards_A]).T)
 
     @property
     def rho(self) -> float:
@@ -425,7 +431,7 @@ def _leading_sign(sys: System, z: Array) -> Array:
         return np.zeros(0)
     g0 = sys.guards @ z
     tol0 = 1e-12 * (sys.abs_guards @ np.abs(z)) + 1e-300
-    if np.all(g0 < -tol0):
+    if (g0 < -tol0).all():
         return -np.ones(ng)
     out = np.zeros(ng)
     v, s = z.copy(), np.abs(z)
@@ -815,15 +821,16 @@ def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
     """First guard crossing in the intervals [t_prev, times[0]], [times[0], times[1]], ..."""
     if sys.guards.shape[0] == 0:
         return None
-    S = np.vstack([z_prev[None, :], blk])
-    Y = S @ sys.guards.T
-    Yd = S @ sys.guards_A.T
+    ng = sys.guards.shape[0]
+    S = np.concatenate((z_prev[None, :], blk))
+    YY = S @ sys.guards_both
+    Y, Yd = YY[:, :ng], YY[:, ng:]
     tol = 1e-13 * (sys.abs_guards @ np.abs(S).max(axis=0))
-    ts = np.concatenate([[t_prev], times])
-    dt = np.diff(ts)[:, None]
+    ts = np.concatenate(((t_prev,), times))
+    dt = (ts[1:] - ts[:-1])[:, None]
     # a crossing at the right end, or a maximum inside that a concave arc can lift above the threshold
     cand = (Y[1:] > tol) | ((Yd[:-1] > 0) & (Yd[1:] < 0) & (Y[:-1] + dt * Yd[:-1] > tol))
-    rows = np.nonzero(cand.any(axis=1))[0]
+    rows = np.logical_or.reduce(cand, axis=1).nonzero()[0]
     for i in rows:
         width = float(ts[i + 1] - ts[i])
         if width <= 0:
@@ -831,9 +838,10 @@ def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
         # with the candidates, guards within rounding of crossing too (a symmetric twin)
         gi = np.nonzero(cand[i] | (Y[i + 1] > -1e4 * tol))[0]
         tau = _first_roots(sys, S[i], width, gi, tol[gi])
-        if np.any(np.isfinite(tau)):
-            best = float(np.nanmin(tau))
-            fired = gi[np.isfinite(tau) & (tau <= best + 1e-12 * width)]
+        fin = tau == tau
+        if fin.any():
+            best = float(tau[fin].min())
+            fired = gi[fin & (tau <= best + 1e-12 * width)]
             return int(i), best, fired
     return None
 
