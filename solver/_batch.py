@@ -354,47 +354,62 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         bad |= total > _MAX_SEARCH
         for sel in _buckets(np.where(total > _MAX_SEARCH, 1.0, total)):
             sg, E = _grid(mu_h[sel], bounds[sel], np.where((total[sel] > _MAX_SEARCH)[:, None], 0.0, steps[sel]))
-            cs = coef_h[sel]
-            if cs.shape[1] <= 8:  # few channels: a complex product beats splitting E into real and imaginary
-                Y = np.matmul(cs, E).real
+            cv, cd = coef_h[sel][:, :nch], coef_h[sel][:, nch:]
+            c0, c1 = cst[sel], lin[sel]
+            # only the derivatives are searched on the grid; values are needed at the ends of brackets
+            if nch <= 8:  # few channels: a complex product beats splitting E into real and imaginary
+                Yd = np.matmul(cd, E).real
             else:
-                creal = np.concatenate([cs.real, -cs.imag], axis=2)
-                Y = creal @ np.concatenate([E.real, E.imag], axis=1)
+                Yd = np.concatenate([cd.real, -cd.imag], axis=2) @ np.concatenate([E.real, E.imag], axis=1)
             if poly:
-                Y += cst[sel][:, :, None]
-                Y += lin[sel][:, :, None] * sg[:, None, :]
-            val, dval = Y[:, :nch], Y[:, nch:]
-            envelope = np.abs(cs[:, :nch]).sum(axis=2) + np.abs(cst[sel][:, :nch]) + np.abs(lin[sel][:, :nch]) * \
-                length[sel][:, None]
-            ii, jj = np.indices((sel.size, nch))
+                Yd += c0[:, nch:, None]
+                Yd += c1[:, nch:, None] * sg[:, None, :]
+            envelope = np.abs(cv).sum(axis=2) + np.abs(c0[:, :nch]) + np.abs(c1[:, :nch]) * length[sel][:, None]
             width = np.diff(sg, axis=1)
-            neg = dval <= 0
+            neg = Yd <= 0
             si_all, ci_all, ki_all = np.nonzero(neg[:, :, :-1] != neg[:, :, 1:])
+            wd_all = width[si_all, ki_all]
+            live = wd_all > 0
+            si_all, ci_all, ki_all, wd_all = si_all[live], ci_all[live], ki_all[live], wd_all[live]
             falling = ~neg[si_all, ci_all, ki_all]
+            # the piece's two ends, for every channel
+            t0 = pc.start[sel][:, None]
+            v_first = cv.sum(axis=2).real + c0[:, :nch]
+            v_last = np.einsum("sck,sk->sc", cv, E[:, :, -1]).real + c0[:, :nch] + c1[:, :nch] * sg[:, -1:]
             for sgn in (1.0, -1.0):
-                kb = np.argmax(val, axis=2) if sgn > 0 else np.argmin(val, axis=2)
-                vb = sgn * val[ii, jj, kb]
                 bv, bt = best[sgn]
+                col = 0 if sgn > 0 else 1
+                later = sgn * v_last > sgn * v_first
+                vb = np.where(later, sgn * v_last, sgn * v_first)
                 upd = vb > bv[sel]
                 bv[sel] = np.where(upd, vb, bv[sel])
-                bt[sel] = np.where(upd, sg[ii, kb] + pc.start[sel][:, None], bt[sel])
-                pick = (falling if sgn > 0 else ~falling) & want[ci_all, 0 if sgn > 0 else 1]
-                si, ci, ki = si_all[pick], ci_all[pick], ki_all[pick]
-                gl, gr = sgn * dval[si, ci, ki], sgn * dval[si, ci, ki + 1]
-                wd = width[si, ki]
-                bound = np.maximum(val[si, ci, ki], val[si, ci, ki + 1]) * sgn + wd * np.maximum(gl, -gr)
+                bt[sel] = np.where(upd, t0 + np.where(later, sg[:, -1:], 0.0), bt[sel])
+                pick = (falling if sgn > 0 else ~falling) & want[ci_all, col]
+                si, ci, ki, wd = si_all[pick], ci_all[pick], ki_all[pick], wd_all[pick]
+                tl = sg[si, ki]
+                el, er = E[si, :, ki], E[si, :, ki + 1]
+                cvb = cv[si, ci]
+                vl = sgn * ((cvb * el).sum(axis=1).real + c0[si, ci] + c1[si, ci] * tl)
+                vr = sgn * ((cvb * er).sum(axis=1).real + c0[si, ci] + c1[si, ci] * (tl + wd))
+                # the best sample beside a bracket of each channel (what the refinement must beat)
+                vs = np.maximum(vl, vr)
+                top = np.full((sel.size, nch), -np.inf)
+                np.maximum.at(top, (si, ci), vs)
+                hit = (vs == top[si, ci]) & (vs > bv[sel[si], ci])
+                bv[sel[si[hit]], ci[hit]] = vs[hit]
+                bt[sel[si[hit]], ci[hit]] = np.where(vl[hit] >= vr[hit], tl[hit], tl[hit] + wd[hit]) + t0[si[hit], 0]
+                gl, gr = sgn * Yd[si, ci, ki], sgn * Yd[si, ci, ki + 1]
+                bound = vs + wd * np.maximum(gl, -gr)
                 # a bracket that can improve the best by less than rounding of the channel's scale is not refined
-                keep = (wd > 0) & (gl > 0) & (gr <= 0) & (bound >= bv[sel][si, ci] + _NEGLIGIBLE * envelope[si, ci])
-                si, ci, ki, gl, gr, wd, bound = (x[keep] for x in (si, ci, ki, gl, gr, wd, bound))
+                keep = (gl > 0) & (gr <= 0) & (bound >= bv[sel[si], ci] + _NEGLIGIBLE * envelope[si, ci])
+                si, ci, ki, gl, gr, wd, tl, el, bound = (x[keep] for x in (si, ci, ki, gl, gr, wd, tl, el, bound))
                 if si.size == 0:
                     continue
-                e0 = E[si, :, ki]
                 cands.append({
                     "scen": sel[si], "ch": ci, "sgn": np.full(si.size, sgn), "bound": bound,
-                    "tl": sg[si, ki], "width": wd, "gl": gl, "gr": gr, "start": pc.start[sel][si],
-                    "mu": mu_h[sel][si], "cd": cs[si, nch + ci] * e0, "cv": cs[si, ci] * e0,
-                    "d0": cst[sel][si, nch + ci], "d1": lin[sel][si, nch + ci],
-                    "v0": cst[sel][si, ci], "v1": lin[sel][si, ci],
+                    "tl": tl, "width": wd, "gl": gl, "gr": gr, "start": pc.start[sel][si],
+                    "mu": mu_h[sel][si], "cd": cd[si, ci] * el, "cv": cv[si, ci] * el,
+                    "d0": c0[si, nch + ci], "d1": c1[si, nch + ci], "v0": c0[si, ci], "v1": c1[si, ci],
                 })
         eL = np.exp(mu * pc.length[:, None])
         zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
@@ -403,27 +418,28 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         width = max(c["mu"].shape[1] for c in cands)
         C = {key: np.concatenate([c[key] if c[key].ndim == 1 else np.pad(c[key], ((0, 0), (0, width - c[key].shape[1])))
                                   for c in cands]) for key in cands[0]}
-        up = C["sgn"] > 0
-        need = np.where(up, best[1.0][0][C["scen"], C["ch"]], best[-1.0][0][C["scen"], C["ch"]])
-        keep = C["bound"] >= need
-        C = {key: v[keep] for key, v in C.items()}
+        need = np.where(C["sgn"] > 0, best[1.0][0][C["scen"], C["ch"]], best[-1.0][0][C["scen"], C["ch"]])
+        C = {key: v[C["bound"] >= need] for key, v in C.items()}
         tv, vv = _refine(C)
         for sgn in (1.0, -1.0):
             m_ = C["sgn"] == sgn
-            if not m_.any():
-                continue
-            bv, bt = best[sgn]
-            order = np.lexsort((vv[m_], C["ch"][m_], C["scen"][m_]))
-            sc, ch, v_, t_ = C["scen"][m_][order], C["ch"][m_][order], vv[m_][order], tv[m_][order]
-            st = C["start"][m_][order]
-            last = np.r_[(sc[1:] != sc[:-1]) | (ch[1:] != ch[:-1]), True]  # best of each (scenario, channel)
-            sc, ch, v_, t_, st = sc[last], ch[last], v_[last], t_[last], st[last]
-            better = v_ > bv[sc, ch]
-            bv[sc[better], ch[better]] = v_[better]
-            bt[sc[better], ch[better]] = t_[better] + st[better]
+            _update(*best[sgn], C["scen"][m_], C["ch"][m_], vv[m_], tv[m_] + C["start"][m_])
     mx, tmx = best[1.0]
     mn, tmn = best[-1.0]
     return {"max": mx, "t_max": tmx, "min": -mn, "t_min": tmn}, bad
+
+
+def _update(bv: Array, bt: Array, scen: NDArray[np.int_], ch: NDArray[np.int_], val: Array, time: Array) -> None:
+    """Raise ``bv[scen, ch]`` to the largest of ``val`` given for it (the earliest ``time`` among equals)."""
+    if scen.size == 0:
+        return
+    order = np.lexsort((-time, val, ch, scen))
+    scen, ch, val, time = scen[order], ch[order], val[order], time[order]
+    last = np.r_[(scen[1:] != scen[:-1]) | (ch[1:] != ch[:-1]), True]
+    scen, ch, val, time = scen[last], ch[last], val[last], time[last]
+    better = val > bv[scen, ch]
+    bv[scen[better], ch[better]] = val[better]
+    bt[scen[better], ch[better]] = time[better]
 
 
 def _half_spectrum(mu: CArray, coef: CArray) -> tuple[CArray, CArray]:
