@@ -1,6 +1,7 @@
 """Solver benchmark: paper scenario against solve_ivp RK45 and odeint, and batch throughput.
 
-Run: ``.venv/bin/python bench/solver.py`` (one core: BLAS threads are pinned to 1).
+Run: ``.venv/bin/python bench/solver.py`` (one core: BLAS threads are pinned to 1). The single-run ratios are
+medians over nine rounds in which the three solvers alternate.
 """
 
 from __future__ import annotations
@@ -110,10 +111,18 @@ def main() -> None:
         return kinematics(model, y.T, t)
 
     ours()
-    t_ours = per_call(ours, 7, 200)
     t_ours_model = per_call(ours_with_model, 7, 200)
-    t_rk45 = per_call(rk45, 5, 2)
-    t_odeint = per_call(lsoda, 7, 10)
+    # the three alternate round by round, so that a drift in machine speed moves all sides of a ratio together
+    rounds: dict[str, list[float]] = {"ours": [], "rk45": [], "odeint": []}
+    for _ in range(9):
+        for name, fn, number in (("ours", ours, 100), ("odeint", lsoda, 5), ("rk45", rk45, 1)):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            rounds[name].append((time.perf_counter() - t0) / number)
+    t_ours, t_rk45, t_odeint = (statistics.median(rounds[k]) for k in ("ours", "rk45", "odeint"))
+    ratio_rk45 = statistics.median(b / a for a, b in zip(rounds["ours"], rounds["rk45"], strict=True))
+    ratio_odeint = statistics.median(b / a for a, b in zip(rounds["ours"], rounds["odeint"], strict=True))
 
     r = simulate(model, END, H)
     mine = np.vstack([r.displacement, r.velocity, r.acceleration])
@@ -127,9 +136,9 @@ def main() -> None:
 
     print("Paper scenario, 2 s at 1 ms (2001 samples), displacement/velocity/acceleration of 4 bodies")
     print(f"  crashlpm simulate        {t_ours * 1e6:9.1f} us   (model built per call: {t_ours_model * 1e6:.1f} us)")
-    print(f"  solve_ivp RK45 default   {t_rk45 * 1e6:9.1f} us   ratio {t_rk45 / t_ours:7.1f}x   "
+    print(f"  solve_ivp RK45 default   {t_rk45 * 1e6:9.1f} us   ratio {ratio_rk45:7.1f}x   "
           f"worst rel. error {err_rk45:.2e}")
-    print(f"  odeint (LSODA) default   {t_odeint * 1e6:9.1f} us   ratio {t_odeint / t_ours:7.1f}x   "
+    print(f"  odeint (LSODA) default   {t_odeint * 1e6:9.1f} us   ratio {ratio_odeint:7.1f}x   "
           f"worst rel. error {err_odeint:.2e}")
     print(f"  crashlpm worst relative error against 40-digit matrix exponentials: {err_ours:.2e}")
 
@@ -171,8 +180,8 @@ def main() -> None:
     def goal(name, measured, target, ok, fmt):
         print(f"GOAL {name}: {fmt.format(measured)} (goal {target}) {'met' if ok else 'missed'}")
 
-    goal("speedup_vs_odeint", t_odeint / t_ours, ">= 30x", t_odeint / t_ours >= 30, "{:.1f}x")
-    goal("speedup_vs_rk45", t_rk45 / t_ours, ">= 500x", t_rk45 / t_ours >= 500, "{:.1f}x")
+    goal("speedup_vs_odeint", ratio_odeint, ">= 30x", ratio_odeint >= 30, "{:.1f}x")
+    goal("speedup_vs_rk45", ratio_rk45, ">= 500x", ratio_rk45 >= 500, "{:.1f}x")
     goal("worst_relative_error", err_ours, "< 1e-10", err_ours < 1e-10, "{:.2e}")
     goal("batch_throughput", rate, ">= 10000 scenarios/s/core", rate >= 10_000, "{:.0f} scenarios/s")
     goal("batch_vs_odeint_loop", rate * t_loop, ">= 100x", rate * t_loop >= 100, "{:.1f}x")
