@@ -288,7 +288,7 @@ def _grid(mu: CArray, bounds: Array, steps: Array) -> tuple[Array, CArray]:
 
 def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, pick: NDArray[np.int_],
                  want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
-    n, L = len(model.bodies), len(model.loads)
+    n = len(model.bodies)
     mass, k, c = P["masses"], P["stiffness"], P["damping"]
     T, F = P["duration"][:, 0], P["peak_force"]
     S, N = mass.shape[0], 2 * n
@@ -308,7 +308,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     q = np.einsum("sij,sj->si", Vinv, z0)
-    An = A[:, n:, :]
     scale = np.max(np.abs(lam), axis=1) + 1.0
     nch = pick.size
     rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's
@@ -337,10 +336,11 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         Zc = np.concatenate([V * qh[:, None, :], V @ qr], axis=2)  # z(s) = Re(Zc e^{mu s}) + Z0 + Z1 s
         Z0 = np.einsum("sij,sj->si", V, a0).real
         Z1 = np.einsum("sij,sj->si", V, a1).real
-        Uc = np.concatenate([np.zeros((S, L, N), complex), pc.g], axis=2)
-        Ac = An @ Zc + Bn @ Uc
-        A0 = np.einsum("sij,sj->si", An, Z0) + np.einsum("sil,sl->si", Bn, pc.p0)
-        A1 = np.einsum("sij,sj->si", An, Z1) + np.einsum("sil,sl->si", Bn, pc.p1)
+        # a = v' term by term: mu times the velocity coefficients (the rows of A V = V diag(lam) and of the
+        # forced response), which keeps the rounding of M^-1 K x + M^-1 C v out of small accelerations
+        Ac = Zc[:, n:] * mu[:, None, :]
+        A0 = Z1[:, n:].copy()
+        A1 = np.zeros_like(A0)
         coef = np.concatenate([Zc, Ac, Ac * mu[:, None, :]], axis=1)[:, rows]  # rows of x, v, a, jerk
         cst = np.concatenate([Z0, A0, A1], axis=1)[:, rows]
         lin = np.concatenate([Z1, A1, np.zeros((S, n))], axis=1)[:, rows]

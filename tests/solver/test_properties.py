@@ -388,3 +388,24 @@ def test_peaks_find_a_maximum_the_load_makes_right_after_the_start():
     for value, time in ((coarse.value, coarse.time), (bp.max[0, 0], bp.t_max[0, 0])):
         assert sampled - 1e-15 <= value <= sampled + 1e-9 * sampled
         assert time == pytest.approx(float(dense.t[np.argmax(dense.displacement[1])]), abs=2e-7)
+
+
+def test_batch_accelerations_keep_their_digits_in_a_stiff_chain():
+    # seeded fuzz (seed 23, trial 394): a 2.4e6 N/m link between 0.15 kg and 1.9 kg bodies; accelerations
+    # formed as M^-1 (K x + C v) from modal coefficients lost 2e-9 of the channel's scale to rounding, those
+    # formed term by term as mu times the velocity coefficients agree with the expm propagation
+    bodies = [Body("b0", 0.2556797858593719), Body("b1", 0.14603404446426294),
+              Body("b2", 1.906014549047181, 0.0012075642265656358)]
+    els = [Element("e0", "b0", "b1", 226.41038407924074, 7.6084530962422585),
+           Element("e1", "b1", "b2", 2367249.83400562, 5879.617908650152),
+           Element("e2", "b2", "ground", 327.07224057275084, 249.6806859012372),
+           Element("g0", "b0", "ground", 13098.217913878198, 95.74145111708803)]
+    m = LinearModel(bodies, els, [Load("b2", make_pulse("half_sine", peak_force=10714.106540067392,
+                                                         duration=0.26202582302762006))])
+    chans = [f"{b}.acceleration" for b in ("b0", "b1", "b2")]
+    bp = batch_peaks(m, end_time=1.0, channels=chans)
+    pk = simulate(m, 1.0, 0.26202582302762006 / 50).peaks
+    for j, c in enumerate(chans):
+        scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
+        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-10 * scale, c
+        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
