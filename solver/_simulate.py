@@ -316,9 +316,9 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
     h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
     eig = [np.linalg.eigvals(pc.A) for pc in res.pieces]
     rho = [float(np.max(np.abs(e), initial=0.0)) for e in eig]
-    # brackets narrow enough to hold one extremum per radian of the fastest time scale |lambda| (a sum of
-    # real exponentials has extrema too, as does an oscillation) and for the Taylor refinement
-    r = max(1, math.ceil(max(rho) * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
+    # brackets narrow enough to hold one extremum per oscillation and for the Taylor refinement
+    w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
+    r = max(1, math.ceil(w * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
     if r == 1:
         times = [res.t[pc.first:pc.first + pc.count] for pc in res.pieces]
