@@ -35,7 +35,8 @@ class BatchPeaks:
         for (``extrema``).
     method : ndarray of str, shape (S,)
         ``"modal"`` for the vectorised path, ``"exact-expm"`` where a scenario fell back to
-        :func:`simulate` (ill-conditioned eigenvectors or resonant forcing).
+        :func:`simulate`: ill-conditioned eigenvectors, a zero or repeated eigenvalue (a free-floating
+        model, say), resonant forcing, or a search grid over ``_MAX_SEARCH`` points in a piece.
     """
 
     channels: tuple[str, ...]
@@ -184,10 +185,12 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     if channels is None:
         names = every
     else:
-        names = tuple(dict.fromkeys(channels))
+        names = tuple(channels)
         unknown = [c for c in names if c not in every]
         if unknown or not names:
             raise ValueError(f"unknown channels {unknown}; the model has {list(every)}")
+        if len(set(names)) != len(names):
+            raise ValueError(f"channels must not repeat, got {list(names)}")
     pick = np.array([every.index(c) for c in names], dtype=int)
     ext = ["both"] * len(names) if extrema is None else list(extrema)
     if len(ext) != len(names) or any(e not in ("both", "max", "min") for e in ext):
@@ -205,7 +208,8 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
         bad[sel] = b
     for s in np.nonzero(bad)[0]:
         sub = _scenario(model, P, int(s), kind)
-        pk = simulate(sub, end_time, min(1e-3, float(T[s]) / 50)).peaks
+        # the output grid only carries the search grid; keep it within simulate's default sample limit
+        pk = simulate(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
         for j, nm in enumerate(names):
             out["max"][s, j], out["t_max"][s, j] = pk.max[nm].value, pk.max[nm].time
             out["min"][s, j], out["t_min"][s, j] = pk.min[nm].value, pk.min[nm].time
@@ -218,10 +222,11 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
                       method=method)
 
 
-_DEATH = 30.0  # a mode whose amplitude fell by e**-30 can no longer shape extrema
 _SPACING = math.pi / 4  # search points per radian of the fastest live oscillation
 _START = 17  # uniform points in the first step of a piece
-_OCTAVES = 24  # and points at 2**-k of that step, k = 1.._OCTAVES, for extrema arbitrarily close to its start
+_OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema arbitrarily close to its start
+_COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
+_SPLIT = 16  # into this many
 _FIRST = np.concatenate([[0.0], 2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _START) / (_START - 1)])
 
 
@@ -245,10 +250,33 @@ def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array]:
     return bounds, np.max(np.where(alive, om[:, None, :], 0.0), axis=2)
 
 
-def _steps(bounds: Array, om: Array) -> Array:
-    """Search steps in each segment (S, J): enough for ``_SPACING`` per radian, one at least if not empty."""
+def _steps(bounds: Array, om: Array) -> tuple[Array, Array]:
+    """Search steps per segment: enough for ``_SPACING`` per radian, one at least if not empty.
+
+    Where a segment's step is much longer than the previous segment's (a fast mode has just died), its
+    first step becomes a segment of ``_SPLIT`` steps of its own: the slow motion left behind can turn
+    twice within that step. Returns the new bounds (S, 2J+1) and steps (S, 2J).
+    """
     span = np.diff(bounds, axis=1)
-    return np.where(span > 0, np.maximum(np.ceil(span * om / _SPACING), 1.0), 0.0)
+    steps = np.where(span > 0, np.maximum(np.ceil(span * om / _SPACING), 1.0), 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ds = np.where(steps > 0, span / np.maximum(steps, 1.0), 0.0)
+    S, J = steps.shape
+    prev = np.zeros((S, J))  # the step of the last non-empty segment before each one
+    last = np.zeros(S)
+    for j in range(J):
+        prev[:, j] = last
+        last = np.where(steps[:, j] > 0, ds[:, j], last)
+    split = (steps > 0) & (prev > 0) & (ds > _COARSER * prev)
+    head = np.where(split, ds, 0.0)
+    out_b = np.empty((S, 2 * J + 1))
+    out_b[:, 0] = bounds[:, 0]
+    out_b[:, 1::2] = bounds[:, :-1] + head
+    out_b[:, 2::2] = bounds[:, 1:]
+    out_s = np.empty((S, 2 * J))
+    out_s[:, 0::2] = np.where(split, float(_SPLIT), 0.0)
+    out_s[:, 1::2] = steps - split
+    return out_b, out_s
 
 
 def _grid(mu: CArray, bounds: Array, steps: Array) -> tuple[Array, CArray]:
@@ -304,6 +332,11 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     with np.errstate(all="ignore"):
         cond = np.linalg.cond(Vn)
     bad = ~np.isfinite(cond) | (cond > _COND_LIMIT)
+    # a rigid-body mode (zero eigenvalue) or a repeated one is a Jordan block that modal sums cannot
+    # represent; LAPACK returns it split by about sqrt(eps) with a modest condition number
+    scale0 = np.max(np.abs(lam), axis=1) + 1.0
+    gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
+    bad |= np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
     Vinv = np.linalg.inv(np.where(bad[:, None, None], np.eye(N), V))
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
@@ -349,7 +382,7 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         if R == 0 and not poly:
             length = np.minimum(length, _cutoff(coef_h[:, :nch], mu_h, best, length, want))
         bounds, om = _windows(mu_h, coef_h[:, :nch], length)
-        steps = _steps(bounds, om)
+        bounds, steps = _steps(bounds, om)
         total = steps.sum(axis=1)
         bad |= total > _MAX_SEARCH
         for sel in _buckets(np.where(total > _MAX_SEARCH, 1.0, total)):

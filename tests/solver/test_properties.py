@@ -409,3 +409,70 @@ def test_batch_accelerations_keep_their_digits_in_a_stiff_chain():
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
         assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-10 * scale, c
         assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
+
+
+def test_batch_finds_two_turns_in_the_first_step_after_a_fast_mode_dies():
+    # review (helper fuzz, trial 419): the -7421 1/s mode dies at 1.5 ms, after which the search step grows to
+    # 41 ms; the velocity of b1 turns at 7 ms and 24 ms, inside that one step, and the maximum -0.0057818 m
+    # was reported as the initial value
+    m = LinearModel(
+        [Body("b0", 12.9, 0.014, -0.258), Body("b1", 136.0, -0.00579, 0.0), Body("b2", 0.194, -0.0164, -1.08)],
+        [Element("e0", "b0", "b1", 1547.0, 0.0), Element("e1", "b1", "b2", 15200.0, 1439.0),
+         Element("e2", "b2", "ground", 221.5, 0.0)],
+        [Load("b0", make_pulse("half_sine", peak_force=-15277.0, duration=0.1676))])
+    end = 0.2513
+    dense = simulate(m, end, 1e-6)
+    sampled = float(dense.displacement[1].max())
+    assert sampled > m.x0[1] + 8e-6
+    bp = batch_peaks(m, end_time=end, channels=["b1.displacement"], extrema=["max"])
+    assert sampled - 1e-12 * abs(sampled) <= bp.max[0, 0] <= sampled + 1e-9 * abs(sampled)
+    assert bp.t_max[0, 0] == pytest.approx(float(dense.t[np.argmax(dense.displacement[1])]), abs=2e-6)
+
+
+@pytest.mark.parametrize("kind", ["half_sine", "haversine", "triangular", "rectangular"])
+def test_batch_free_floating_model_falls_back(kind):
+    # review: a free-floating pair has a rigid-body (Jordan) mode that LAPACK splits into +-3.7e-6 with
+    # condition number 2.9e5; the modal path returned 83,592 m for a triangular pulse
+    m = LinearModel([Body("a", 5.0), Body("b", 2.0)], [Element("e1", "a", "b", 4e5, 10.0)],
+                    [Load("a", make_pulse(kind, peak_force=1e3, duration=0.05))])
+    bp = batch_peaks(m, end_time=0.3)
+    pk = simulate(m, 0.3, 1e-3).peaks
+    assert list(bp.method) == ["exact-expm"]
+    for j, c in enumerate(bp.channels):
+        scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
+        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-9 * scale, c
+        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-9 * scale, c
+
+
+def test_batch_fallback_keeps_to_the_sample_limit():
+    # review: a 1e8 N/m spring on 1 kg over 30 s needs more than _MAX_SEARCH points, and its fallback asked
+    # simulate for 15,000,001 samples (ValueError) instead of a coarser output grid
+    m = LinearModel([Body("a", 1.0)], [Element("e", "a", "ground", 1e8, 0.0)],
+                    [Load("a", make_pulse("half_sine", peak_force=1e3, duration=1e-4))])
+    bp = batch_peaks(m, end_time=30.0, channels=["a.displacement"])
+    assert list(bp.method) == ["exact-expm"]
+    # undamped: the free oscillation after the pulse reaches its amplitude in every period (0.63 ms)
+    pk = simulate(m, 2e-3, 1e-6).peaks.max["a.displacement"]
+    assert bp.max[0, 0] == pytest.approx(pk.value, rel=1e-9)
+
+
+def test_batch_rejects_repeated_channels():
+    with pytest.raises(ValueError, match="must not repeat"):
+        batch_peaks(paper_model(), channels=["chassis.displacement"] * 2, extrema=["max", "min"])
+
+
+def test_single_run_keeps_its_digits_in_a_stiff_light_body():
+    # seeded fuzz (seed 17, trial 117): a 0.38 kg body on a 4.2e6 N/m link to a 249 kg one; the exponential of
+    # the unbalanced state matrix (|A h| = 1e4 against rho h = 2.4) left 2.8e-8 of error in the acceleration
+    # peak of a 1 ms run; balanced first (an exact power-of-two similarity), the run agrees with a 10 us one
+    m = LinearModel([Body("b0", 0.37626282420632706), Body("b1", 249.17975667092827)],
+                    [Element("e0", "b0", "b1", 4203167.777821005, 3772.72607119357),
+                     Element("e1", "b1", "ground", 9479.134269183669, 1536.882679532255)],
+                    [Load("b0", make_pulse("triangular", peak_force=-8975.926947264508,
+                                           duration=0.2436441690319933))])
+    coarse = simulate(m, 0.5, 1e-3).peaks
+    fine = simulate(m, 0.5, 1e-5).peaks
+    bp = batch_peaks(m, end_time=0.5, channels=["b0.acceleration"])
+    for ref in (fine, coarse):
+        assert abs(ref.max["b0.acceleration"].value - bp.max[0, 0]) <= 1e-9 * abs(bp.max[0, 0])
+        assert abs(ref.min["b0.acceleration"].value - bp.min[0, 0]) <= 1e-9 * abs(bp.min[0, 0])
