@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dgebal
 
 from ._model import LinearModel, Load
 from ._pulses import Term
@@ -41,7 +42,12 @@ class Piece:
         return self.end - self.start
 
     def phi(self, tau: float) -> Array:
-        return np.asarray(sla.expm(self.A * tau))
+        # a diagonal similarity by powers of two (exact) evens out the units of x and v; the exponential
+        # of a stiff model keeps far more digits that way
+        B, _, _, d, info = dgebal(self.A, scale=1, permute=0)
+        if info != 0:
+            return np.asarray(sla.expm(self.A * tau))
+        return np.asarray(d[:, None] * sla.expm(B * tau) / d[None, :])
 
 
 def _shift(term: Term, delta: float) -> Term:
