@@ -36,6 +36,7 @@ class Piece:
     z_start: Array | None = None  # augmented state at ``start``
     z_end: Array | None = None  # augmented state at ``end`` (left limit)
     block: Array | None = None  # augmented states on the piece's grid samples, time-major
+    balanced: tuple[Array, Array] | None = None  # (D^-1 A D, diag D) for the exponentials
 
     @property
     def length(self) -> float:
@@ -44,9 +45,10 @@ class Piece:
     def phi(self, tau: float) -> Array:
         # a diagonal similarity by powers of two (exact) evens out the units of x and v; the exponential
         # of a stiff model keeps far more digits that way
-        B, _, _, d, info = dgebal(self.A, scale=1, permute=0)
-        if info != 0:
-            return np.asarray(sla.expm(self.A * tau))
+        if self.balanced is None:
+            B, _, _, d, info = dgebal(self.A, scale=1, permute=0)
+            self.balanced = (B, d) if info == 0 else (self.A, np.ones(self.A.shape[0]))
+        B, d = self.balanced
         return np.asarray(d[:, None] * sla.expm(B * tau) / d[None, :])
 
 
