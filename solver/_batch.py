@@ -226,7 +226,7 @@ _SPACING = math.pi / 4  # search points per radian of the fastest live oscillati
 _START = 17  # uniform points in the first step of a piece
 _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema arbitrarily close to its start
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
-_SPLIT = 16  # into this many
+_SPLIT = 8  # into this many
 _FIRST = np.concatenate([[0.0], 2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _START) / (_START - 1)])
 
 
