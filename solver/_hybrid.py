@@ -30,7 +30,6 @@ from ._crush import (
 from ._engine import ExoPiece, Piece, _doubling, exo_pieces, grid_size
 from ._model import Element
 from ._simulate import (
-    TAYLOR_DEGREE,
     TAYLOR_RADIUS,
     EnergyHistory,
     Extremum,
@@ -38,6 +37,7 @@ from ._simulate import (
     Peaks,
     _settling,
     extrema_of,
+    taylor_degree,
 )
 
 Array = NDArray[np.float64]
@@ -62,13 +62,6 @@ class Config:
 
     def key(self) -> tuple[object, ...]:
         return (tuple(self.modes), tuple(self.segs), tuple(self.dmax), tuple(self.clip))
-
-
-@functools.lru_cache(maxsize=4096)
-def _degree(x: float) -> int:
-    """Smallest Taylor degree with ``x^p / p! < 1e-18`` (``x = rho * width``)."""
-    x = max(x, 1e-3)
-    return next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(x) - math.lgamma(q + 1) < -41.0), TAYLOR_DEGREE)
 
 
 def _powers(x: float, p: int) -> Array:
@@ -172,9 +165,9 @@ class System:
         The terms are stored scaled, ``(A w)^k / k!`` for a reference width ``w >= width``, so that they stay
         finite for stiff systems (``A^k`` alone overflows).
         """
-        if width > self.ak_width * (1 + 1e-12) or self.ak.shape[0] < _degree(self.rho * width) + 3:
+        if width > self.ak_width * (1 + 1e-12) or self.ak.shape[0] < taylor_degree(self.rho * width) + 3:
             w = max(width, self.ak_width, self.hs)
-            p = _degree(self.rho * w)
+            p = taylor_degree(self.rho * w)
             assert self.lin is not None
             # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
             P = self.lin.powers(p + 3, w)
@@ -183,7 +176,7 @@ class System:
             self.ak = ak
             self.ak_width = w
             self.gk = (self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1)
-        return _degree(self.rho * width)
+        return taylor_degree(self.rho * width)
 
     def taylor(self, tau: float, p: int) -> Array:
         """Coefficients ``(tau / w)^k`` of the stored scaled terms, k = 0..p."""

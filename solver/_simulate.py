@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -315,9 +316,9 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
     """Augmented states per piece on the grid used to bracket extrema, their times and spectral radii."""
     h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
     eig = [np.linalg.eigvals(pc.A) for pc in res.pieces]
+    w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
     rho = [float(np.max(np.abs(e), initial=0.0)) for e in eig]
     # brackets narrow enough to hold one extremum per oscillation and for the Taylor refinement
-    w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
     r = max(1, math.ceil(w * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
     if r == 1:
@@ -407,8 +408,15 @@ def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extr
                       blocks, times, rho)
 
 
+@functools.lru_cache(maxsize=4096)
+def taylor_degree(x: float) -> int:
+    """Smallest Taylor degree with ``x^p / p! < 1e-18`` (``x = rho * width``)."""
+    x = max(x, 1e-3)
+    return next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(x) - math.lgamma(q + 1) < -41.0), TAYLOR_DEGREE)
+
+
 _FIRST_STEP = 16  # uniform sub-intervals of a piece's first search step
-_OCTAVES = 24  # and points at 2**-k of it, k = 1.._OCTAVES
+_OCTAVES = 24  # and points at 2**-k of it, k = 5.._OCTAVES
 
 
 def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Array, Array]:
@@ -427,8 +435,7 @@ def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Ar
     x = rho * width
     if x <= TAYLOR_RADIUS:
         # z(sigma w) = sum_j (A w)^j z / j! sigma^j, the Krylov rows built by doubling
-        p = next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(max(x, 1e-3)) - math.lgamma(q + 1) < -41.0),
-                 TAYLOR_DEGREE)
+        p = taylor_degree(x)
         K = np.empty((p + 1, S.shape[0]))
         K[0] = S[:, i]
         step = (A * width).T
