@@ -103,33 +103,49 @@ def sign(payload: bytes, secret: str) -> str:
     return hmac.new(secret.encode(), payload, hashlib.sha256).hexdigest()[:24]
 
 
-def encode_token(sim: Simulation | Pulse | Calibration | Study, filters: str, secret: str) -> str:
-    created = as_utc(sim.created_at)
-    assert created is not None
-    payload = json.dumps([created.isoformat(), sim.id, filters]).encode()
+def invalid_token(what: str) -> InvalidScenario:
+    """The 422 for a page token that was tampered with or belongs elsewhere."""
+    return InvalidScenario(f"page_token is not valid for this {what}", errors=[
+        {"source": "query", "pointer": "/page_token", "field": "page_token", "detail": "invalid page token",
+         "code": "invalid_page_token"}])
+
+
+def seal(value: object, secret: str) -> str:
+    """An opaque, signed token carrying a JSON value."""
+    payload = json.dumps(value).encode()
     return base64.urlsafe_b64encode(payload).decode().rstrip("=") + "." + sign(payload, secret)
 
 
-def decode_token(token: str, filters: str, secret: str) -> tuple[datetime, str]:
-    bad = InvalidScenario("page_token is not valid for this query", errors=[
-        {"source": "query", "pointer": "/page_token", "field": "page_token", "detail": "invalid page token",
-         "code": "invalid_page_token"}])
+def unseal(token: str, secret: str, what: str) -> Any:
+    """The JSON value of a token made by :func:`seal`; a 422 naming ``page_token`` if it was not."""
     try:
         body, sig = token.rsplit(".", 1)
         payload = base64.urlsafe_b64decode(body + "=" * (-len(body) % 4))
-        if not hmac.compare_digest(sig, sign(payload, secret)):
-            raise bad
-        created, sid, f = json.loads(payload)
+        if hmac.compare_digest(sig, sign(payload, secret)):
+            return json.loads(payload)
+    except (ValueError, TypeError) as exc:
+        raise invalid_token(what) from exc
+    raise invalid_token(what)
+
+
+def encode_token(sim: Simulation | Pulse | Calibration | Study, filters: str, secret: str) -> str:
+    created = as_utc(sim.created_at)
+    assert created is not None
+    return seal([created.isoformat(), sim.id, filters], secret)
+
+
+def decode_token(token: str, filters: str, secret: str) -> tuple[datetime, str]:
+    value = unseal(token, secret, "query")
+    try:
+        created, sid, f = value
         if f != filters:
-            raise bad
+            raise invalid_token("query")
         at = datetime.fromisoformat(created)
-        if at.tzinfo is None:
-            at = at.replace(tzinfo=UTC)
-        return at, str(sid)
-    except (ValueError, TypeError, json.JSONDecodeError) as exc:
-        raise bad from exc
-
-
+    except (ValueError, TypeError) as exc:
+        raise invalid_token("query") from exc
+    if at.tzinfo is None:
+        at = at.replace(tzinfo=UTC)
+    return at, str(sid)
 
 
 def page_cursor(settings: Settings, page_size: int, page_token: str,

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import base64
-import hmac
-import json
 import logging
 import math
 import threading
@@ -31,8 +28,7 @@ from .errors import TYPE_BASE, Conflict, InvalidScenario, NotFound
 from .models import STUDY_TERMINAL, Study, StudyState
 from .presets import PRESETS
 from .schemas import Scenario, StudyRequest
-from .service import check_limits
-from .service import sign as _sign
+from .service import check_limits, invalid_token, seal, unseal
 from .simulation import ELEMENT_KEYS, ENERGY_KEYS, IMPACT_KEYS, pack, scenario_model, unpack
 
 if TYPE_CHECKING:
@@ -296,24 +292,17 @@ def csv_stream(sessions: sessionmaker[Session], study_id: str) -> Iterator[str]:
 
 def encode_offset(offset: int, study_id: str, secret: str) -> str:
     """An opaque, signed page token for a row offset of one study."""
-    payload = json.dumps([study_id, offset]).encode()
-    return base64.urlsafe_b64encode(payload).decode().rstrip("=") + "." + _sign(payload, secret)
+    return seal([study_id, offset], secret)
 
 
 def decode_offset(token: str, study_id: str, secret: str) -> int:
-    bad = InvalidScenario("page_token is not valid for this study", errors=[
-        {"source": "query", "pointer": "/page_token", "field": "page_token", "detail": "invalid page token",
-         "code": "invalid_page_token"}])
+    value = unseal(token, secret, "study")
     try:
-        body, sig = token.rsplit(".", 1)
-        payload = base64.urlsafe_b64decode(body + "=" * (-len(body) % 4))
-        if not hmac.compare_digest(sig, _sign(payload, secret)):
-            raise bad
-        sid, offset = json.loads(payload)
+        sid, offset = value
     except (ValueError, TypeError) as exc:
-        raise bad from exc
+        raise invalid_token("study") from exc
     if sid != study_id or not isinstance(offset, int) or offset < 0:
-        raise bad
+        raise invalid_token("study")
     return offset
 
 

@@ -404,3 +404,18 @@ def test_a_study_that_keeps_killing_the_service_is_failed_not_resumed_forever(ma
         done = wait_study(c, sid)
         assert done["state"] == "failed" and done["error"]["type"].endswith("/interrupted"), done
         assert done["summary"] == {"rows": 0, "ok": 0, "metrics": {}, "best": []}
+
+
+def test_row_page_tokens_are_bound_to_their_study(client):
+    body = {"kind": "grid", "preset": "paper-2026", "metrics": ["chassis.max_displacement"], "parameters": [
+        {"path": "vehicle.chassis.damping", "values": [2500, 5000, 7500]}]}
+    a, b = (wait_study(client, post(client, body)["id"]) for _ in range(2))
+    token = client.get(f"/v1/studies/{a['id']}/rows", params={"page_size": 1}).json()["next_page_token"]
+    assert client.get(f"/v1/studies/{a['id']}/rows", params={"page_token": token}).status_code == 200
+    body_part, sig = token.rsplit(".", 1)
+    for bad in ("garbage", token[:-1] + ("0" if token[-1] != "0" else "1"), body_part + "x." + sig):
+        r = client.get(f"/v1/studies/{a['id']}/rows", params={"page_token": bad})
+        assert r.status_code == 422 and r.json()["errors"][0]["pointer"] == "/page_token", r.text
+    r = client.get(f"/v1/studies/{b['id']}/rows", params={"page_token": token})
+    assert r.status_code == 422 and r.headers["content-type"].startswith("application/problem+json")
+    assert r.json()["errors"][0]["pointer"] == "/page_token"
