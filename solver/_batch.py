@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import search
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -19,7 +19,6 @@ CArray = NDArray[np.complex128]
 BATCH_PULSES = ("half_sine", "haversine", "triangular", "rectangular")
 _COND_LIMIT = 1e6
 _MAX_SEARCH = 8192
-_NEGLIGIBLE = 1e-15  # relative to a channel's envelope: below rounding
 
 
 @dataclass(frozen=True)
@@ -227,7 +226,7 @@ _START = 17  # uniform points in the first step of a piece
 _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema arbitrarily close to its start
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
 _SPLIT = 8  # into this many
-_FIRST = np.concatenate([[0.0], 2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _START) / (_START - 1)])
+_OCTAVE_POINTS = 2.0 ** -np.arange(_OCTAVES, 4, -1.0)
 
 
 def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array]:
@@ -279,40 +278,6 @@ def _steps(bounds: Array, om: Array) -> tuple[Array, Array]:
     return out_b, out_s
 
 
-def _grid(mu: CArray, bounds: Array, steps: Array) -> tuple[Array, CArray]:
-    """Search times (S, M) and exponentials (S, K, M), piecewise uniform over the segments.
-
-    A channel that starts at rest (zero derivative) can turn twice within its first step, at a time
-    scale set by the load and the initial state rather than by any mode, so that step gets points of its
-    own: uniform, and at every octave toward its start. The times then go back once (to the start of the
-    piece); that interval has negative width and is never a bracket. Rows with fewer steps end with
-    repeated points (zero width).
-    """
-    S, K = mu.shape
-    total = steps.sum(axis=1)
-    M = int(total.max(initial=0.0)) + 1
-    J = steps.shape[1]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ds = np.where(steps > 0, np.diff(bounds, axis=1) / np.maximum(steps, 1.0), 0.0)
-    ds = np.concatenate([ds, np.zeros((S, 1))], axis=1)  # past the last segment: no step
-    counts = np.concatenate([steps, (M - 1 - total)[:, None]], axis=1).astype(np.int64)
-    seg = np.repeat(np.tile(np.arange(J + 1), S), counts.ravel()).reshape(S, M - 1)  # segment of each step
-    dt = np.take_along_axis(ds, seg, axis=1)  # (S, M-1)
-    F = _FIRST.size
-    E = np.empty((S, K, F + M), complex)
-    times = np.empty((S, F + M))
-    times[:, :F] = (dt[:, 0] if M > 1 else np.zeros(S))[:, None] * _FIRST[None, :]
-    E[:, :, :F] = np.exp(mu[:, :, None] * times[:, None, :F])
-    ratio = np.exp(mu[:, :, None] * ds[:, None, :]).reshape(-1)  # (S * K * (J+1),)
-    flat = seg[:, None, :] + (J + 1) * np.arange(S * K).reshape(S, K, 1)
-    blk = E[:, :, F:]
-    blk[:, :, 0] = 1.0
-    blk[:, :, 1:] = ratio[flat]
-    np.cumprod(blk, axis=2, out=blk)
-    times[:, F] = 0.0
-    np.cumsum(dt, axis=1, out=times[:, F + 1:])
-    return times, E
-
 
 def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, pick: NDArray[np.int_],
                  want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
@@ -344,8 +309,8 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     scale = np.max(np.abs(lam), axis=1) + 1.0
     nch = pick.size
     rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's
-    best = {sgn: (np.full((S, nch), -np.inf), np.zeros((S, nch))) for sgn in (1.0, -1.0)}
-    cands: list[dict[str, Any]] = []
+    bv = np.full((2, S, nch), -np.inf)  # sign times the best value: maximum, then minimum
+    bt = np.zeros((2, S, nch))
     for pc in _pulse_pieces(kind, F, T, end_time):
         R = pc.nu.shape[1]
         mu = np.concatenate([lam, pc.nu], axis=1)  # (S, K)
@@ -380,99 +345,20 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         mu_h, coef_h = _half_spectrum(mu, coef)
         length = pc.length.copy()
         if R == 0 and not poly:
-            length = np.minimum(length, _cutoff(coef_h[:, :nch], mu_h, best, length, want))
+            length = np.minimum(length, _cutoff(coef_h[:, :nch], mu_h, bv, length, want))
         bounds, om = _windows(mu_h, coef_h[:, :nch], length)
         bounds, steps = _steps(bounds, om)
         total = steps.sum(axis=1)
         bad |= total > _MAX_SEARCH
-        for sel in _buckets(np.where(total > _MAX_SEARCH, 1.0, total)):
-            sg, E = _grid(mu_h[sel], bounds[sel], np.where((total[sel] > _MAX_SEARCH)[:, None], 0.0, steps[sel]))
-            cv, cd = coef_h[sel][:, :nch], coef_h[sel][:, nch:]
-            c0, c1 = cst[sel], lin[sel]
-            # only the derivatives are searched on the grid; values are needed at the ends of brackets
-            if nch <= 8:  # few channels: a complex product beats splitting E into real and imaginary
-                Yd = np.matmul(cd, E).real
-            else:
-                Yd = np.concatenate([cd.real, -cd.imag], axis=2) @ np.concatenate([E.real, E.imag], axis=1)
-            if poly:
-                Yd += c0[:, nch:, None]
-                Yd += c1[:, nch:, None] * sg[:, None, :]
-            envelope = np.abs(cv).sum(axis=2) + np.abs(c0[:, :nch]) + np.abs(c1[:, :nch]) * length[sel][:, None]
-            width = np.diff(sg, axis=1)
-            neg = Yd <= 0
-            si_all, ci_all, ki_all = np.nonzero(neg[:, :, :-1] != neg[:, :, 1:])
-            wd_all = width[si_all, ki_all]
-            live = wd_all > 0
-            si_all, ci_all, ki_all, wd_all = si_all[live], ci_all[live], ki_all[live], wd_all[live]
-            falling = ~neg[si_all, ci_all, ki_all]
-            # the piece's two ends, for every channel
-            t0 = pc.start[sel][:, None]
-            v_first = cv.sum(axis=2).real + c0[:, :nch]
-            v_last = np.einsum("sck,sk->sc", cv, E[:, :, -1]).real + c0[:, :nch] + c1[:, :nch] * sg[:, -1:]
-            for sgn in (1.0, -1.0):
-                bv, bt = best[sgn]
-                col = 0 if sgn > 0 else 1
-                later = sgn * v_last > sgn * v_first
-                vb = np.where(later, sgn * v_last, sgn * v_first)
-                upd = vb > bv[sel]
-                bv[sel] = np.where(upd, vb, bv[sel])
-                bt[sel] = np.where(upd, t0 + np.where(later, sg[:, -1:], 0.0), bt[sel])
-                pick = (falling if sgn > 0 else ~falling) & want[ci_all, col]
-                si, ci, ki, wd = si_all[pick], ci_all[pick], ki_all[pick], wd_all[pick]
-                tl = sg[si, ki]
-                el, er = E[si, :, ki], E[si, :, ki + 1]
-                cvb = cv[si, ci]
-                vl = sgn * ((cvb * el).sum(axis=1).real + c0[si, ci] + c1[si, ci] * tl)
-                vr = sgn * ((cvb * er).sum(axis=1).real + c0[si, ci] + c1[si, ci] * (tl + wd))
-                # the best sample beside a bracket of each channel (what the refinement must beat)
-                vs = np.maximum(vl, vr)
-                top = np.full((sel.size, nch), -np.inf)
-                np.maximum.at(top, (si, ci), vs)
-                hit = (vs == top[si, ci]) & (vs > bv[sel[si], ci])
-                bv[sel[si[hit]], ci[hit]] = vs[hit]
-                bt[sel[si[hit]], ci[hit]] = np.where(vl[hit] >= vr[hit], tl[hit], tl[hit] + wd[hit]) + t0[si[hit], 0]
-                gl, gr = sgn * Yd[si, ci, ki], sgn * Yd[si, ci, ki + 1]
-                bound = vs + wd * np.maximum(gl, -gr)
-                # a bracket that can improve the best by less than rounding of the channel's scale is not refined
-                keep = (gl > 0) & (gr <= 0) & (bound >= bv[sel[si], ci] + _NEGLIGIBLE * envelope[si, ci])
-                si, ci, ki, gl, gr, wd, tl, el, bound = (x[keep] for x in (si, ci, ki, gl, gr, wd, tl, el, bound))
-                if si.size == 0:
-                    continue
-                cands.append({
-                    "scen": sel[si], "ch": ci, "sgn": np.full(si.size, sgn), "bound": bound,
-                    "tl": tl, "width": wd, "gl": gl, "gr": gr, "start": pc.start[sel][si],
-                    "mu": mu_h[sel][si], "cd": cd[si, ci] * el, "cv": cv[si, ci] * el,
-                    "d0": c0[si, nch + ci], "d1": c1[si, nch + ci], "v0": c0[si, ci], "v1": c1[si, ci],
-                })
+        search(np.ascontiguousarray(mu_h), np.ascontiguousarray(coef_h), np.ascontiguousarray(cst),
+               np.ascontiguousarray(lin), np.ascontiguousarray(bounds), np.ascontiguousarray(steps),
+               np.ascontiguousarray(pc.start, dtype=float), np.ascontiguousarray(length, dtype=float),
+               want, _OCTAVE_POINTS, _START - 1, bv, bt, np.ascontiguousarray(bad))
         eL = np.exp(mu * pc.length[:, None])
         zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
-    if cands:
-        width = max(c["mu"].shape[1] for c in cands)
-        C = {key: np.concatenate([c[key] if c[key].ndim == 1 else np.pad(c[key], ((0, 0), (0, width - c[key].shape[1])))
-                                  for c in cands]) for key in cands[0]}
-        need = np.where(C["sgn"] > 0, best[1.0][0][C["scen"], C["ch"]], best[-1.0][0][C["scen"], C["ch"]])
-        C = {key: v[C["bound"] >= need] for key, v in C.items()}
-        tv, vv = _refine(C)
-        for sgn in (1.0, -1.0):
-            m_ = C["sgn"] == sgn
-            _update(*best[sgn], C["scen"][m_], C["ch"][m_], vv[m_], tv[m_] + C["start"][m_])
-    mx, tmx = best[1.0]
-    mn, tmn = best[-1.0]
-    return {"max": mx, "t_max": tmx, "min": -mn, "t_min": tmn}, bad
+    return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
 
-
-def _update(bv: Array, bt: Array, scen: NDArray[np.int_], ch: NDArray[np.int_], val: Array, time: Array) -> None:
-    """Raise ``bv[scen, ch]`` to the largest of ``val`` given for it (the earliest ``time`` among equals)."""
-    if scen.size == 0:
-        return
-    order = np.lexsort((-time, val, ch, scen))
-    scen, ch, val, time = scen[order], ch[order], val[order], time[order]
-    last = np.r_[(scen[1:] != scen[:-1]) | (ch[1:] != ch[:-1]), True]
-    scen, ch, val, time = scen[last], ch[last], val[last], time[last]
-    better = val > bv[scen, ch]
-    bv[scen[better], ch[better]] = val[better]
-    bt[scen[better], ch[better]] = time[better]
 
 
 def _half_spectrum(mu: CArray, coef: CArray) -> tuple[CArray, CArray]:
@@ -492,13 +378,12 @@ def _half_spectrum(mu: CArray, coef: CArray) -> tuple[CArray, CArray]:
     return mu_h, coef_h
 
 
-def _cutoff(coef: CArray, mu: CArray, best: dict[float, tuple[Array, Array]], length: Array,
-            want: NDArray[np.bool_]) -> Array:
+def _cutoff(coef: CArray, mu: CArray, bv: Array, length: Array, want: NDArray[np.bool_]) -> Array:
     """Time after which the envelope of every channel of a free piece stays below what is already found.
 
     Only the extrema asked for (``want``: max, min per channel) count.
     """
-    hi, lo = best[1.0][0], best[-1.0][0]
+    hi, lo = bv[0], bv[1]
     need = np.where(want[:, 0] & want[:, 1], np.minimum(hi, lo), np.where(want[:, 0], hi, lo))
     need = np.maximum(need, 0.0)  # (S, nch)
     amp = np.abs(coef)  # (S, nch, K)
@@ -511,46 +396,6 @@ def _cutoff(coef: CArray, mu: CArray, best: dict[float, tuple[Array, Array]], le
     return ts[np.arange(ts.shape[0]), nxt]
 
 
-def _buckets(need: Array) -> list[NDArray[np.int_]]:
-    """Group scenarios whose search grids are of similar size (powers of two)."""
-    key = np.ceil(np.log2(np.maximum(need, 1.0))).astype(int)
-    return [np.nonzero(key == k)[0] for k in np.unique(key)]
-
-
-def _refine(C: dict[str, Any]) -> tuple[Array, Array]:
-    """Safeguarded Newton on each candidate's derivative in [tl, tl + width]; returns (local time, value)."""
-    sgn, tl, width = C["sgn"], C["tl"], C["width"]
-    mu, cd = C["mu"], C["cd"]
-    d0, d1 = C["d0"], C["d1"]
-    gl, gr = C["gl"], C["gr"]
-    lo, hi = np.zeros_like(tl), width.copy()
-    with np.errstate(all="ignore"):
-        tau = width * gl / (gl - gr)
-    tau = np.where(np.isfinite(tau), np.clip(tau, 0.0, width), 0.5 * width)
-    act = np.arange(tl.size)
-    for _it in range(60):
-        if act.size == 0:
-            break
-        t_a = tau[act]
-        ce = cd[act] * np.exp(mu[act] * t_a[:, None])
-        s_a = sgn[act]
-        g = s_a * (ce.sum(axis=1).real + d0[act] + d1[act] * (tl[act] + t_a))
-        dg = s_a * ((ce * mu[act]).sum(axis=1).real + d1[act])
-        pos = g > 0
-        lo[act] = np.where(pos, t_a, lo[act])
-        hi[act] = np.where(pos, hi[act], t_a)
-        with np.errstate(all="ignore"):
-            step = np.where(g == 0, 0.0, g / dg)
-        new = t_a - step
-        tol = 1e-11 * width[act]
-        conv = np.abs(step) <= tol
-        bad = ~conv & (~np.isfinite(new) | (new <= lo[act]) | (new >= hi[act]))
-        new = np.where(bad, 0.5 * (lo[act] + hi[act]), new)
-        done = conv | (hi[act] - lo[act] <= tol)
-        tau[act] = new
-        act = act[~done]
-    val = sgn * ((C["cv"] * np.exp(mu * tau[:, None])).sum(axis=1).real + C["v0"] + C["v1"] * (tl + tau))
-    return tl + tau, val
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
