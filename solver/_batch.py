@@ -227,55 +227,8 @@ _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema 
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
 _SPLIT = 8  # into this many
 _OCTAVE_POINTS = 2.0 ** -np.arange(_OCTAVES, 4, -1.0)
+_HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
-
-def _windows(mu: CArray, coef: CArray, length: Array) -> tuple[Array, Array]:
-    """Split [0, length] where modes die; returns segment bounds (S, J+1) and spacings' rates (S, J).
-
-    Within each segment the search follows the fastest live time scale ``|mu|`` (not only
-    oscillation: a sum of real exponentials also has extrema). A mode is live until its largest share
-    of any channel has decayed below 1e-12 of that channel's largest modal amplitude.
-    """
-    om = np.abs(mu)
-    rate = -mu.real
-    amp = np.abs(coef)  # (S, nch, K)
-    rel = np.max(amp / np.maximum(np.max(amp, axis=2, keepdims=True), 1e-300), axis=1)  # (S, K)
-    with np.errstate(divide="ignore"):
-        life = np.maximum(np.log(np.maximum(rel, 1e-300) / 1e-12), 0.0)
-        death = np.where(rate > 0, life / np.maximum(rate, 1e-300), np.where(rel > 0, np.inf, 0.0))
-    cut = np.sort(np.minimum(death, length[:, None]), axis=1)
-    bounds = np.concatenate([np.zeros((mu.shape[0], 1)), cut, length[:, None]], axis=1)  # (S, K+2)
-    alive = death[:, None, :] > bounds[:, :-1, None]  # (S, K+1, K): live at a segment's start
-    return bounds, np.max(np.where(alive, om[:, None, :], 0.0), axis=2)
-
-
-def _steps(bounds: Array, om: Array) -> tuple[Array, Array]:
-    """Search steps per segment: enough for ``_SPACING`` per radian, one at least if not empty.
-
-    Where a segment's step is much longer than the previous segment's (a fast mode has just died), its
-    first step becomes a segment of ``_SPLIT`` steps of its own: the slow motion left behind can turn
-    twice within that step. Returns the new bounds (S, 2J+1) and steps (S, 2J).
-    """
-    span = np.diff(bounds, axis=1)
-    steps = np.where(span > 0, np.maximum(np.ceil(span * om / _SPACING), 1.0), 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ds = np.where(steps > 0, span / np.maximum(steps, 1.0), 0.0)
-    S, J = steps.shape
-    prev = np.zeros((S, J))  # the step of the last non-empty segment before each one
-    last = np.zeros(S)
-    for j in range(J):
-        prev[:, j] = last
-        last = np.where(steps[:, j] > 0, ds[:, j], last)
-    split = (steps > 0) & (prev > 0) & (ds > _COARSER * prev)
-    head = np.where(split, ds, 0.0)
-    out_b = np.empty((S, 2 * J + 1))
-    out_b[:, 0] = bounds[:, 0]
-    out_b[:, 1::2] = bounds[:, :-1] + head
-    out_b[:, 2::2] = bounds[:, 1:]
-    out_s = np.empty((S, 2 * J))
-    out_s[:, 0::2] = np.where(split, float(_SPLIT), 0.0)
-    out_s[:, 1::2] = steps - split
-    return out_b, out_s
 
 
 
@@ -293,16 +246,17 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
     lam, V = np.linalg.eig(A)
-    Vn = V / np.linalg.norm(V, axis=1, keepdims=True)
-    with np.errstate(all="ignore"):
-        cond = np.linalg.cond(Vn)
-    bad = ~np.isfinite(cond) | (cond > _COND_LIMIT)
     # a rigid-body mode (zero eigenvalue) or a repeated one is a Jordan block that modal sums cannot
     # represent; LAPACK returns it split by about sqrt(eps) with a modest condition number
     scale0 = np.max(np.abs(lam), axis=1) + 1.0
     gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
-    bad |= np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
-    Vinv = np.linalg.inv(np.where(bad[:, None, None], np.eye(N), V))
+    bad = np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
+    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V))
+    # LAPACK's eigenvectors have unit norm, so ||V||_F = sqrt(N): the Frobenius condition number, never
+    # below the 2-norm one, costs one norm of the inverse
+    with np.errstate(all="ignore"):
+        cond = math.sqrt(N) * np.sqrt(np.sum(np.abs(Vinv) ** 2, axis=(1, 2)))
+    bad |= ~np.isfinite(cond) | (cond > _COND_LIMIT)
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     q = np.einsum("sij,sj->si", Vinv, z0)
@@ -342,18 +296,10 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         coef = np.concatenate([Zc, Ac, Ac * mu[:, None, :]], axis=1)[:, rows]  # rows of x, v, a, jerk
         cst = np.concatenate([Z0, A0, A1], axis=1)[:, rows]
         lin = np.concatenate([Z1, A1, np.zeros((S, n))], axis=1)[:, rows]
-        mu_h, coef_h = _half_spectrum(mu, coef)
-        length = pc.length.copy()
-        if R == 0 and not poly:
-            length = np.minimum(length, _cutoff(coef_h[:, :nch], mu_h, bv, length, want))
-        bounds, om = _windows(mu_h, coef_h[:, :nch], length)
-        bounds, steps = _steps(bounds, om)
-        total = steps.sum(axis=1)
-        bad |= total > _MAX_SEARCH
-        search(np.ascontiguousarray(mu_h), np.ascontiguousarray(coef_h), np.ascontiguousarray(cst),
-               np.ascontiguousarray(lin), np.ascontiguousarray(bounds), np.ascontiguousarray(steps),
-               np.ascontiguousarray(pc.start, dtype=float), np.ascontiguousarray(length, dtype=float),
-               want, _OCTAVE_POINTS, _START - 1, bv, bt, np.ascontiguousarray(bad))
+        search(mu, np.ascontiguousarray(coef), np.ascontiguousarray(cst), np.ascontiguousarray(lin),
+               np.ascontiguousarray(pc.start, dtype=float),
+               np.ascontiguousarray(pc.length, dtype=float), want, R == 0 and not poly, _OCTAVE_POINTS, _START - 1,
+               _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, bad)
         eL = np.exp(mu * pc.length[:, None])
         zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
@@ -361,41 +307,20 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
 
 
 
-def _half_spectrum(mu: CArray, coef: CArray) -> tuple[CArray, CArray]:
-    """One exponent of each conjugate pair, its coefficient doubled: the same real sums at half the cost.
-
-    The spectrum of a real system and the pulse's exponents come in exact conjugate pairs (LAPACK
-    returns them so), with conjugate coefficients; real exponents are kept as they are. Rows with
-    fewer kept exponents are padded with zero coefficients.
-    """
-    keep = mu.imag >= 0
-    weight = np.where(mu.imag > 0, 2.0, 1.0)
-    width = int(keep.sum(axis=1).max())
-    order = np.argsort(~keep, axis=1, kind="stable")[:, :width]
-    live = np.take_along_axis(keep, order, axis=1)
-    mu_h = np.take_along_axis(mu, order, axis=1)
-    coef_h = np.take_along_axis(coef * weight[:, None, :], order[:, None, :], axis=2) * live[:, None, :]
-    return mu_h, coef_h
 
 
-def _cutoff(coef: CArray, mu: CArray, bv: Array, length: Array, want: NDArray[np.bool_]) -> Array:
-    """Time after which the envelope of every channel of a free piece stays below what is already found.
-
-    Only the extrema asked for (``want``: max, min per channel) count.
-    """
-    hi, lo = bv[0], bv[1]
-    need = np.where(want[:, 0] & want[:, 1], np.minimum(hi, lo), np.where(want[:, 0], hi, lo))
-    need = np.maximum(need, 0.0)  # (S, nch)
-    amp = np.abs(coef)  # (S, nch, K)
-    rate = -mu.real
-    ts = length[:, None] * np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])[None, :]  # (S, 64)
-    env = np.einsum("sck,skt->sct", amp, np.exp(-rate[:, :, None] * ts[:, None, :]))
-    above = env >= need[:, :, None] * (1 - 1e-12)
-    last = np.where(above.any(axis=1), np.arange(64)[None, :], 0).max(axis=1)
-    nxt = np.minimum(last + 1, 63)
-    return ts[np.arange(ts.shape[0]), nxt]
-
-
+def _inverse(V: CArray) -> CArray:
+    """Batched inverse; an exactly singular matrix (a defective model) gets NaN, not an exception."""
+    try:
+        return np.asarray(np.linalg.inv(V), dtype=np.complex128)
+    except np.linalg.LinAlgError:
+        out = np.full_like(V, np.nan)
+        for s in range(V.shape[0]):
+            try:
+                out[s] = np.linalg.inv(V[s])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:

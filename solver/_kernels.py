@@ -54,14 +54,26 @@ def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pra
         tau = 0.5 * width
     tau = min(max(tau, 0.0), width)
     lo, hi = 0.0, width
-    tol = 1e-9 * width  # Newton's last step: the time is then good to about tol**2 / width
+    # Newton converges quadratically here: after a last step of at most tol the time is good to about
+    # tol**2 / width, and the value follows from its Taylor series at the last point (error ~ tol**3)
+    tol = 1e-6 * width
+    v = 0.0
     for _it in range(60):
         g = 0.0
         dg = 0.0
+        v = 0.0
+        v1 = 0.0
+        v2 = 0.0
         for k in range(K):
-            ce = cd[k] * np.exp(mu[k] * tau)
+            e = np.exp(mu[k] * tau)
+            ce = cd[k] * e
             g += ce.real
             dg += (ce * mu[k]).real
+            cve = cv[k] * e
+            v += cve.real
+            cve = cve * mu[k]
+            v1 += cve.real
+            v2 += (cve * mu[k]).real
         g = sgn * (g + d0 + d1 * (tl + tau))
         dg = sgn * (dg + d1)
         if g > 0:
@@ -70,145 +82,245 @@ def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pra
             hi = tau
         step = 0.0 if g == 0 else g / dg
         new = tau - step
-        conv = abs(step) <= tol
-        if not conv and (not math.isfinite(new) or new <= lo or new >= hi):
-            new = 0.5 * (lo + hi)
-        done = conv or hi - lo <= tol
-        tau = new
-        if done:
+        if abs(step) <= tol:
+            v += v1 * (new - tau) + 0.5 * v2 * (new - tau) ** 2
+            tau = new
             break
-    v = 0.0
-    for k in range(K):
-        v += (cv[k] * np.exp(mu[k] * tau)).real
+        if not math.isfinite(new) or new <= lo or new >= hi:
+            new = 0.5 * (lo + hi)
+        if hi - lo <= tol:
+            v = 0.0
+            for k in range(K):
+                v += (cv[k] * np.exp(mu[k] * new)).real
+            tau = new
+            break
+        tau = new
     vals[0] = tau
     vals[1] = v
     return tau
 
 
-@njit(types.void(_c2, _c3, _f2, _f2, _f2, _f2, _f1, _f1, _b2, _f1, types.int64, _f3, _f3, _b1),
+@njit(types.boolean(types.complex128[::1], types.float64[:, ::1], types.int64, types.int64, types.float64,
+                    types.float64[::1]), cache=True, nogil=True, error_model="numpy")
+def _above(mu, amp, K, nch, t, need):  # pragma: no cover - compiled
+    """Whether the envelope ``sum_k amp[c, k] e^{Re(mu_k) t}`` of some channel c reaches ``need[c]``."""
+    for c in range(nch):
+        e = 0.0
+        for k in range(K):
+            e += amp[c, k] * math.exp(mu[k].real * t)
+        if e >= need[c]:
+            return True
+    return False
+
+
+@njit(types.int64(types.complex128[::1], types.float64[:, ::1], types.float64, types.float64, types.float64,
+                  types.float64, types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
+def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma: no cover - compiled
+    """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
+
+    Within each segment the step follows the fastest live time scale ``|mu|`` (not only oscillation: a
+    sum of real exponentials also has extrema), ``spacing`` radians a step. A mode is live until its
+    largest share of any channel (``amp``, channels by exponents) has decayed below 1e-12 of that
+    channel's largest modal amplitude. Where a segment's step is over ``coarser`` times the previous
+    one's (a fast mode has just died), its first step is split into ``split``: the slow motion left
+    behind can turn twice within it.
+    """
+    K = mu.shape[0]
+    nch = amp.shape[0]
+    death = np.empty(K)
+    for k in range(K):
+        r = 0.0
+        for c in range(nch):
+            top = 0.0
+            for kk in range(K):
+                top = max(top, amp[c, kk])
+            r = max(r, amp[c, k] / max(top, 1e-300))
+        life = max(math.log(max(r, 1e-300) / 1e-12), 0.0)
+        rate = -mu[k].real
+        if rate > 0:
+            death[k] = life / rate
+        else:
+            death[k] = math.inf if r > 0 else 0.0
+    cut = np.sort(np.minimum(death, length))
+    nseg = 0
+    prev = 0.0
+    lo = 0.0
+    for j in range(K + 1):
+        hi = cut[j] if j < K else length
+        span = hi - lo
+        if span > 0:
+            om = 0.0
+            for k in range(K):
+                if death[k] > lo:
+                    om = max(om, abs(mu[k]))
+            n = max(math.ceil(span * om / spacing), 1.0)
+            d = span / n
+            if prev > 0 and d > coarser * prev:
+                seg_n[nseg] = split
+                seg_d[nseg] = d / split
+                nseg += 1
+                n -= 1
+            if n > 0:
+                seg_n[nseg] = n
+                seg_d[nseg] = d
+                nseg += 1
+            prev = d
+        lo = hi
+    return nseg
+
+
+@njit(types.void(_c2, _c3, _f2, _f2, _f1, _f1, _b2, types.boolean, _f1, types.int64, _f1, types.float64,
+                 types.float64, types.float64, types.float64, _f3, _f3, _b1),
       cache=True, nogil=True, error_model="numpy")
-def search(mu, coef, cst, lin, bounds, steps, start, length, want, first, uniform, bv, bt, skip):  # pragma: no cover
+def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizon, spacing, coarser, split,
+           max_search, bv, bt, bad):  # pragma: no cover - compiled
     """Raise the running extrema ``bv``/``bt`` (sign, scenario, channel) with one piece of each scenario.
 
     A channel's value in the piece is ``Re(sum_k coef[s, c, k] e^{mu[s, k] t}) + cst[s, c] + lin[s, c] t``
-    for local time t in [0, length]; rows ``nch + c`` hold its derivative. The derivative is sampled on
-    the piecewise-uniform grid given by ``bounds`` and ``steps`` (segments of equal steps), preceded by
-    0, the points ``first`` (fractions 2**-k of the first step) and ``uniform - 1`` equal steps of it.
-    The piece's ends and the samples beside every sign change count as candidates; a bracket whose
-    bound (best end sample plus width times the larger end slope) can beat the channel's best by more
-    than rounding is refined by safeguarded Newton. ``bv`` holds ``sign * value`` (sign 0 is the
-    maximum, 1 the minimum) at ``bt``, the piece's absolute time ``start + t``; scenarios with ``skip``
-    are left alone.
+    for local time t in [0, length]; rows ``nch + c`` hold its derivative. The spectrum comes in exact
+    conjugate pairs with conjugate coefficients (LAPACK returns them so): one exponent of each pair is
+    kept, its coefficient doubled. In a ``free`` piece (no load) the search ends where the envelope of
+    every channel, sampled at ``length * horizon``, stays below what is already found.
+
+    The derivative is sampled on piecewise-uniform segments (``_segments``), preceded by 0, the points
+    ``first`` (fractions 2**-k of the first step) and ``uniform - 1`` equal steps of it: a channel that
+    starts at rest can turn twice within its first step, at a time scale set by the load and the initial
+    state rather than by any mode. The piece's ends and the samples beside every sign change count as
+    candidates; a bracket whose bound (best end sample plus width times the larger end slope) can beat
+    the channel's best by more than rounding is refined by safeguarded Newton. ``bv`` holds
+    ``sign * value`` (sign 0 is the maximum, 1 the minimum) at ``bt``, the piece's absolute time
+    ``start + t``. Scenarios already ``bad`` are left alone; those needing more than ``max_search``
+    steps become ``bad``.
     """
     S, Kmax = mu.shape
     nch = coef.shape[1] // 2
-    J = steps.shape[1]
     n_oct = first.shape[0]
-    F = 1 + n_oct + uniform - 1
-    mmax = 0
-    for s in range(S):
-        tot = 0.0
-        for j in range(J):
-            tot += steps[s, j]
-        mmax = max(mmax, int(tot) + 1)
-    size = F + mmax
-    er = np.empty((size, Kmax))
-    ei = np.empty((size, Kmax))
-    times = np.empty(size)
-    cdr = np.empty((Kmax, nch))
-    cdi = np.empty((Kmax, nch))
-    yd = np.empty((size, nch))
+    F = n_oct + uniform
+    H = horizon.shape[0]
+    hm = np.empty(Kmax, np.complex128)
+    hc = np.empty((2 * nch, Kmax), np.complex128)
+    amp = np.empty((nch, Kmax))
+    seg_n = np.empty(2 * Kmax + 2)
+    seg_d = np.empty(2 * Kmax + 2)
     env = np.empty(nch)
-    br_k = np.empty(size * nch, np.int64)
-    br_c = np.empty(size * nch, np.int64)
-    br_s = np.empty(size * nch, np.int64)
+    need = np.empty(nch)
     ratio = np.empty(Kmax, np.complex128)
     cur = np.empty(Kmax, np.complex128)
     cdv = np.empty(Kmax, np.complex128)
     cvv = np.empty(Kmax, np.complex128)
-    muv = np.empty(Kmax, np.complex128)
     vals = np.empty(2)
+    cap = nch * (F + int(max_search) + 2)
+    br_k = np.empty(cap, np.int64)  # brackets: index of the left sample, channel, sign
+    br_c = np.empty(cap, np.int64)
+    br_s = np.empty(cap, np.int64)
+    br_v = np.empty(cap)  # and its better end sample
     for s in range(S):
-        if skip[s]:
+        if bad[s]:
             continue
         t0 = start[s]
-        K = 0  # exponents in use: the rest of the row is padding with zero coefficients
+        K = 0
         for k in range(Kmax):
+            z = mu[s, k]
+            if z.imag < 0:
+                continue
+            w = 2.0 if z.imag > 0 else 1.0
+            nz = False
             for c in range(2 * nch):
-                if coef[s, c, k] != 0:
-                    K = k + 1
-                    break
-        for k in range(K):
-            muv[k] = mu[s, k]
-            for c in range(nch):
-                cdr[k, c] = coef[s, nch + c, k].real
-                cdi[k, c] = -coef[s, nch + c, k].imag
+                hc[c, K] = w * coef[s, c, k]
+                nz = nz or hc[c, K] != 0
+            if nz:
+                hm[K] = z
+                K += 1
         for c in range(nch):
-            a = abs(cst[s, c]) + abs(lin[s, c]) * length[s]
             for k in range(K):
-                a += abs(coef[s, c, k])
+                amp[c, k] = abs(hc[c, k])
+        L = length[s]
+        if free:
+            for c in range(nch):
+                hi, lo = bv[0, s, c], bv[1, s, c]
+                x = min(hi, lo) if want[c, 0] and want[c, 1] else (hi if want[c, 0] else lo)
+                need[c] = max(x, 0.0) * (1 - 1e-12)
+            # a passive model's envelope never grows (every rate >= 0): bisect for the last point above;
+            # otherwise scan back from the end
+            grows = False
+            for k in range(K):
+                grows = grows or hm[k].real > 0
+            lo_i, hi_i = 0, H  # horizon[lo_i] is above (or lo_i == 0); none from hi_i on is
+            while hi_i - lo_i > 1:
+                i = hi_i - 1 if grows else (lo_i + hi_i) // 2
+                if _above(hm, amp, K, nch, L * horizon[i], need):
+                    lo_i = i
+                    if grows:
+                        break
+                else:
+                    hi_i = i
+            last = lo_i
+            L = min(L, L * horizon[min(last + 1, H - 1)])
+        for c in range(nch):
+            a = abs(cst[s, c]) + abs(lin[s, c]) * L
+            for k in range(K):
+                a += amp[c, k]
             env[c] = a
-        # grid: the first step's own points, then the segments
-        d_first = 0.0
-        for j in range(J):
-            if steps[s, j] > 0:
-                d_first = (bounds[s, j + 1] - bounds[s, j]) / steps[s, j]
-                break
-        # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products)
-        for k in range(K):
-            er[0, k] = 1.0
-            ei[0, k] = 0.0
+        nseg = _segments(hm[:K].copy(), amp[:, :K].copy(), L, spacing, coarser, split, seg_n, seg_d)
+        total = 0.0
+        for j in range(nseg):
+            total += seg_n[j]
+        if total > max_search:
+            bad[s] = True
+            continue
+        M = F + int(total) + 1
+        d_first = seg_d[0] if nseg > 0 else 0.0
+        E = np.empty((2 * K, M))  # real parts of the exponentials, then imaginary parts
+        times = np.empty(M)
+        # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products);
+        # then back to 0 once (a step of negative width, never a bracket) and along the segments
         times[0] = 0.0
+        for k in range(K):
+            E[k, 0] = 1.0
+            E[K + k, 0] = 0.0
         for i in range(1, n_oct + 1):
             t = d_first * first[i - 1]
             times[i] = t
             for k in range(K):
-                e = _exp(muv[k] * t)
-                er[i, k] = e.real
-                ei[i, k] = e.imag
+                e = _exp(hm[k] * t)
+                E[k, i] = e.real
+                E[K + k, i] = e.imag
         for k in range(K):
-            ratio[k] = _exp(muv[k] * (d_first / uniform))
+            ratio[k] = _exp(hm[k] * (d_first / uniform))
             cur[k] = 1.0
         for i in range(n_oct + 1, F):
             times[i] = d_first * ((i - n_oct) / uniform)
             for k in range(K):
                 cur[k] = cur[k] * ratio[k]
-                er[i, k] = cur[k].real
-                ei[i, k] = cur[k].imag
+                E[k, i] = cur[k].real
+                E[K + k, i] = cur[k].imag
         m = F
         times[m] = 0.0
         for k in range(K):
             cur[k] = 1.0
-            er[m, k] = 1.0
-            ei[m, k] = 0.0
+            E[k, m] = 1.0
+            E[K + k, m] = 0.0
         t = 0.0
-        for j in range(J):
-            n = int(steps[s, j])
-            if n == 0:
-                continue
-            ds = (bounds[s, j + 1] - bounds[s, j]) / steps[s, j]
+        for j in range(nseg):
+            ds = seg_d[j]
             for k in range(K):
-                ratio[k] = np.exp(muv[k] * ds)
-            for _i in range(n):
+                ratio[k] = np.exp(hm[k] * ds)
+            for _i in range(int(seg_n[j])):
                 m += 1
                 t += ds
                 times[m] = t
                 for k in range(K):
                     cur[k] = cur[k] * ratio[k]
-                    er[m, k] = cur[k].real
-                    ei[m, k] = cur[k].imag
-        last = m
+                    E[k, m] = cur[k].real
+                    E[K + k, m] = cur[k].imag
+        last = M - 1
         # the piece's ends
         for c in range(nch):
             vf = cst[s, c]
             vl = cst[s, c] + lin[s, c] * times[last]
-            sf = 0.0
-            sl = 0.0
             for k in range(K):
-                sf += coef[s, c, k].real
-                sl += coef[s, c, k].real * er[last, k] - coef[s, c, k].imag * ei[last, k]
-            vf += sf
-            vl += sl
+                vf += hc[c, k].real
+                vl += hc[c, k].real * E[k, last] - hc[c, k].imag * E[K + k, last]
             for g in range(2):
                 sgn = 1.0 if g == 0 else -1.0
                 if sgn * vl > sgn * vf:
@@ -218,29 +330,27 @@ def search(mu, coef, cst, lin, bounds, steps, start, length, want, first, unifor
                 if vb > bv[g, s, c]:
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
-        # derivative on the grid; brackets are sign changes over a positive width
-        nb = 0
-        for i in range(last + 1):
-            ti = times[i]
-            row = yd[i]
-            for c in range(nch):
-                row[c] = cst[s, nch + c] + lin[s, nch + c] * ti
+        # the derivative on the grid (one matrix product); brackets are sign changes over a positive width
+        C = np.empty((nch, 2 * K))
+        for c in range(nch):
             for k in range(K):
-                xr = er[i, k]
-                xi = ei[i, k]
-                for c in range(nch):
-                    row[c] += cdr[k, c] * xr + cdi[k, c] * xi
-            if i > 0 and ti > times[i - 1]:
-                for c in range(nch):
-                    if (yd[i - 1, c] <= 0) != (row[c] <= 0):
-                        g = 0 if yd[i - 1, c] > 0 else 1
-                        if want[c, g]:
-                            br_k[nb] = i - 1
-                            br_c[nb] = c
-                            br_s[nb] = g
-                            nb += 1
-        if nb == 0:
-            continue
+                C[c, k] = hc[nch + c, k].real
+                C[c, K + k] = -hc[nch + c, k].imag
+        Y = np.dot(C, E)
+        nb = 0
+        for c in range(nch):
+            d0, d1 = cst[s, nch + c], lin[s, nch + c]
+            y = Y[c]
+            for i in range(M):
+                y[i] += d0 + d1 * times[i]
+            for i in range(1, M):
+                if (y[i - 1] <= 0) != (y[i] <= 0) and times[i] > times[i - 1]:
+                    g = 0 if y[i - 1] > 0 else 1
+                    if want[c, g]:
+                        br_k[nb] = i - 1
+                        br_c[nb] = c
+                        br_s[nb] = g
+                        nb += 1
         # the samples beside each bracket first, so that refinement only runs where it can win
         for b in range(nb):
             i, c, g = br_k[b], br_c[b], br_s[b]
@@ -248,12 +358,13 @@ def search(mu, coef, cst, lin, bounds, steps, start, length, want, first, unifor
             vl = cst[s, c] + lin[s, c] * times[i]
             vr = cst[s, c] + lin[s, c] * times[i + 1]
             for k in range(K):
-                cr, ci = coef[s, c, k].real, coef[s, c, k].imag
-                vl += cr * er[i, k] - ci * ei[i, k]
-                vr += cr * er[i + 1, k] - ci * ei[i + 1, k]
+                cr, ci = hc[c, k].real, hc[c, k].imag
+                vl += cr * E[k, i] - ci * E[K + k, i]
+                vr += cr * E[k, i + 1] - ci * E[K + k, i + 1]
             vl *= sgn
             vr *= sgn
             vs = max(vl, vr)
+            br_v[b] = vs
             if vs > bv[g, s, c]:
                 bv[g, s, c] = vs
                 bt[g, s, c] = t0 + (times[i] if vl >= vr else times[i + 1])
@@ -262,25 +373,17 @@ def search(mu, coef, cst, lin, bounds, steps, start, length, want, first, unifor
             sgn = 1.0 if g == 0 else -1.0
             tl = times[i]
             wd = times[i + 1] - tl
-            gl, gr = sgn * yd[i, c], sgn * yd[i + 1, c]
-            if not (gl > 0 and gr <= 0):
+            gl, gr = sgn * Y[c, i], sgn * Y[c, i + 1]
+            if not (gl > 0 and gr <= 0) or br_v[b] + wd * max(gl, -gr) < bv[g, s, c] + _NEGLIGIBLE * env[c]:
                 continue
-            vl = cst[s, c] + lin[s, c] * tl
-            vr = cst[s, c] + lin[s, c] * times[i + 1]
             hl = hr = lin[s, nch + c]
             for k in range(K):
-                el = complex(er[i, k], ei[i, k])
-                ek = complex(er[i + 1, k], ei[i + 1, k])
-                cdv[k] = coef[s, nch + c, k] * el
-                cvv[k] = coef[s, c, k] * el
-                vl += cvv[k].real
-                vr += (coef[s, c, k] * ek).real
-                hl += (cdv[k] * muv[k]).real
-                hr += (coef[s, nch + c, k] * ek * muv[k]).real
-            bound = max(sgn * vl, sgn * vr) + wd * max(gl, -gr)
-            if bound < bv[g, s, c] + _NEGLIGIBLE * env[c]:
-                continue
-            _newton(K, muv, cdv, cvv, sgn, wd, gl, gr, sgn * hl, sgn * hr, tl, cst[s, nch + c], lin[s, nch + c],
+                el = complex(E[k, i], E[K + k, i])
+                cdv[k] = hc[nch + c, k] * el
+                cvv[k] = hc[c, k] * el
+                hl += (cdv[k] * hm[k]).real
+                hr += (hc[nch + c, k] * complex(E[k, i + 1], E[K + k, i + 1]) * hm[k]).real
+            _newton(K, hm, cdv, cvv, sgn, wd, gl, gr, sgn * hl, sgn * hr, tl, cst[s, nch + c], lin[s, nch + c],
                     vals)
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, c] + lin[s, c] * (tl + tau))
