@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import search
+from ._kernels import modes, search
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -240,32 +240,45 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
+    Km = np.einsum("ei,se,ej->sij", D, k, D)
+    Cm = np.einsum("ei,se,ej->sij", D, c, D)
     A = np.zeros((S, N, N))
     A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, k, D)
-    A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
+    A[:, n:, :n] = -minv[:, :, None] * Km
+    A[:, n:, n:] = -minv[:, :, None] * Cm
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    lam, V = np.linalg.eig(A)
+    lam = np.linalg.eigvals(A)
+    V = np.empty((S, N, N), complex)
+    Vinv = np.empty((S, N, N), complex)
+    with np.errstate(all="ignore"):
+        modes(np.ascontiguousarray(lam, dtype=complex), mass, Cm, Km, V, Vinv)
+        # V has unit columns, so ||V||_F = sqrt(N): the Frobenius condition number, never below the
+        # 2-norm one, costs one norm of the inverse
+        cond = math.sqrt(N) * np.sqrt(np.sum(Vinv.real ** 2 + Vinv.imag ** 2, axis=(1, 2)))
+    bad = ~np.isfinite(cond) | (cond > _COND_LIMIT)
     # a rigid-body mode (zero eigenvalue) or a repeated one is a Jordan block that modal sums cannot
     # represent; LAPACK returns it split by about sqrt(eps) with a modest condition number
     scale0 = np.max(np.abs(lam), axis=1) + 1.0
     gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
-    bad = np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
-    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V))
-    # LAPACK's eigenvectors have unit norm, so ||V||_F = sqrt(N): the Frobenius condition number, never
-    # below the 2-norm one, costs one norm of the inverse
-    with np.errstate(all="ignore"):
-        cond = math.sqrt(N) * np.sqrt(np.sum(np.abs(Vinv) ** 2, axis=(1, 2)))
-    bad |= ~np.isfinite(cond) | (cond > _COND_LIMIT)
+    bad |= np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
+    V[bad] = np.eye(N)
+    Vinv[bad] = np.eye(N)
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     q = np.einsum("sij,sj->si", Vinv, z0)
     scale = np.max(np.abs(lam), axis=1) + 1.0
     nch = pick.size
-    rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's
+    rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's, in x, v, a, jerk
+    order, body = rows // n, rows % n
+    base = np.where(order == 0, body, n + body)  # the row of Zc that each row is mu**power times
+    power = np.maximum(order - 1, 0)
+    zero = 2 * N  # of [Z0, Z1, 0]: the constant and linear terms of each row
+    cst_at = np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero)
+    lin_at = np.select([order == 0, order == 1], [N + body, N + n + body], zero)
     bv = np.full((2, S, nch), -np.inf)  # sign times the best value: maximum, then minimum
     bt = np.zeros((2, S, nch))
-    for pc in _pulse_pieces(kind, F, T, end_time):
+    pieces = _pulse_pieces(kind, F, T, end_time)
+    for ip, pc in enumerate(pieces):
         R = pc.nu.shape[1]
         mu = np.concatenate([lam, pc.nu], axis=1)  # (S, K)
         with np.errstate(all="ignore"):
@@ -290,16 +303,16 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         Z1 = np.einsum("sij,sj->si", V, a1).real
         # a = v' term by term: mu times the velocity coefficients (the rows of A V = V diag(lam) and of the
         # forced response), which keeps the rounding of M^-1 K x + M^-1 C v out of small accelerations
-        Ac = Zc[:, n:] * mu[:, None, :]
-        A0 = Z1[:, n:].copy()
-        A1 = np.zeros_like(A0)
-        coef = np.concatenate([Zc, Ac, Ac * mu[:, None, :]], axis=1)[:, rows]  # rows of x, v, a, jerk
-        cst = np.concatenate([Z0, A0, A1], axis=1)[:, rows]
-        lin = np.concatenate([Z1, A1, np.zeros((S, n))], axis=1)[:, rows]
+        mupow = np.stack([np.ones_like(mu), mu, mu * mu], axis=1)
+        coef = Zc[:, base, :] * mupow[:, power, :]
+        poly_terms = np.concatenate([Z0, Z1, np.zeros((S, 1))], axis=1)
+        cst, lin = poly_terms[:, cst_at], poly_terms[:, lin_at]
         search(mu, np.ascontiguousarray(coef), np.ascontiguousarray(cst), np.ascontiguousarray(lin),
                np.ascontiguousarray(pc.start, dtype=float),
                np.ascontiguousarray(pc.length, dtype=float), want, R == 0 and not poly, _OCTAVE_POINTS, _START - 1,
                _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, bad)
+        if ip == len(pieces) - 1:
+            break
         eL = np.exp(mu * pc.length[:, None])
         zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
@@ -308,19 +321,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
 
 
 
-
-def _inverse(V: CArray) -> CArray:
-    """Batched inverse; an exactly singular matrix (a defective model) gets NaN, not an exception."""
-    try:
-        return np.asarray(np.linalg.inv(V), dtype=np.complex128)
-    except np.linalg.LinAlgError:
-        out = np.full_like(V, np.nan)
-        for s in range(V.shape[0]):
-            try:
-                out[s] = np.linalg.inv(V[s])
-            except np.linalg.LinAlgError:
-                pass
-        return out
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:

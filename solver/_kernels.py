@@ -169,6 +169,47 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma
     return nseg
 
 
+@njit(types.float64(types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64),
+      cache=True, nogil=True, error_model="numpy")
+def _value(hc, E, K, c, i):  # pragma: no cover - compiled
+    """``Re(sum_k hc[c, k] e_k)`` at grid sample ``i`` (E holds real parts, then imaginary parts)."""
+    v = 0.0
+    for k in range(K):
+        v += hc[c, k].real * E[k, i] - hc[c, k].imag * E[K + k, i]
+    return v
+
+
+@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
+                  types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
+                  types.float64, types.float64), cache=True, nogil=True, error_model="numpy")
+def _bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pragma: no cover - compiled
+    """Append a bracket; returns the new count."""
+    br_i[nb, 0], br_i[nb, 1], br_i[nb, 2] = i, c, g
+    br_f[nb, 0], br_f[nb, 1], br_f[nb, 2], br_f[nb, 3] = off, w, gl, gr
+    br_f[nb, 4], br_f[nb, 5], br_f[nb, 6], br_f[nb, 7] = hl, hr, vl, vr
+    return nb + 1
+
+
+@njit(types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64),
+      cache=True, nogil=True, error_model="numpy")
+def _cubic_turn(a, b, da, db):  # pragma: no cover - compiled
+    """Turning point u in (0, 1) and value of the cubic with p(0) = a, p(1) = b, p'(0) = da, p'(1) = db.
+
+    The slopes have opposite signs, so the quadratic p' has exactly one root in (0, 1).
+    """
+    c2 = 3 * (b - a) - 2 * da - db
+    c3 = 2 * (a - b) + da + db
+    # p'(u) = da + 2 c2 u + 3 c3 u**2; the root of the stable quadratic formula that lies in (0, 1)
+    qa, qb, qc = 3 * c3, 2 * c2, da
+    disc = max(qb * qb - 4 * qa * qc, 0.0)
+    q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))
+    u = 0.5
+    for r in (q / qa if qa != 0 else math.inf, qc / q if q != 0 else math.inf):
+        if 0.0 < r < 1.0:
+            u = r
+    return u, a + u * (da + u * (c2 + u * c3))
+
+
 @njit(types.void(_c2, _c3, _f2, _f2, _f1, _f1, _b2, types.boolean, _f1, types.int64, _f1, types.float64,
                  types.float64, types.float64, types.float64, _f3, _f3, _b1),
       cache=True, nogil=True, error_model="numpy")
@@ -209,11 +250,11 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     cdv = np.empty(Kmax, np.complex128)
     cvv = np.empty(Kmax, np.complex128)
     vals = np.empty(2)
-    cap = nch * (F + int(max_search) + 2)
-    br_k = np.empty(cap, np.int64)  # brackets: index of the left sample, channel, sign
-    br_c = np.empty(cap, np.int64)
-    br_s = np.empty(cap, np.int64)
-    br_v = np.empty(cap)  # and its better end sample
+    cap = 2 * nch * (F + int(max_search) + 2)
+    br_i = np.empty((cap, 3), np.int64)  # brackets: left grid sample, channel, sign (0 max, 1 min)
+    # and its offset from that sample, width, derivative, slope and value at both ends, best end value
+    br_f = np.empty((cap, 9))
+    cand = np.empty(F + int(max_search) + 2, np.int64)  # steps holding a sign change or a dip
     for s in range(S):
         if bad[s]:
             continue
@@ -330,63 +371,198 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 if vb > bv[g, s, c]:
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
-        # the derivative on the grid (one matrix product); brackets are sign changes over a positive width
-        C = np.empty((nch, 2 * K))
+        # the derivative and its slope on the grid (one matrix product)
+        C = np.empty((2 * nch, 2 * K))
         for c in range(nch):
             for k in range(K):
-                C[c, k] = hc[nch + c, k].real
-                C[c, K + k] = -hc[nch + c, k].imag
+                z = hc[nch + c, k]
+                C[c, k] = z.real
+                C[c, K + k] = -z.imag
+                z = z * hm[k]
+                C[nch + c, k] = z.real
+                C[nch + c, K + k] = -z.imag
         Y = np.dot(C, E)
+        # brackets: sign changes of the derivative over a positive width, and dips of it across zero
+        # inside one step (a plateau of the value: two turns between samples), split at the dip
         nb = 0
         for c in range(nch):
             d0, d1 = cst[s, nch + c], lin[s, nch + c]
             y = Y[c]
+            yp = Y[nch + c]
             for i in range(M):
                 y[i] += d0 + d1 * times[i]
+                yp[i] += d1
+            envd = abs(d0) + abs(d1) * L
+            for k in range(K):
+                envd += abs(hc[nch + c, k])
+            # candidates first, in a tight loop (the slope's signs are random: no branch on them)
+            nc = 0
             for i in range(1, M):
-                if (y[i - 1] <= 0) != (y[i] <= 0) and times[i] > times[i - 1]:
-                    g = 0 if y[i - 1] > 0 else 1
+                ya, yb = y[i - 1], y[i]
+                na = ya <= 0
+                side = -1.0 if na else 1.0
+                pos = times[i] > times[i - 1]
+                change = (na != (yb <= 0)) & pos
+                dip = (~change) & pos & (side * yp[i - 1] < 0) & (side * yp[i] > 0)
+                cand[nc] = i
+                nc += change | dip
+            for j in range(nc):
+                i = cand[j]
+                w = times[i] - times[i - 1]
+                ya, yb = y[i - 1], y[i]
+                if (ya <= 0) != (yb <= 0):
+                    g = 0 if ya > 0 else 1
                     if want[c, g]:
-                        br_k[nb] = i - 1
-                        br_c[nb] = c
-                        br_s[nb] = g
-                        nb += 1
+                        nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i],
+                                      _value(hc, E, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1],
+                                      _value(hc, E, K, c, i) + cst[s, c] + lin[s, c] * times[i])
+                    continue
+                side = 1.0 if ya > 0 else -1.0
+                u, pmin = _cubic_turn(ya, yb, w * yp[i - 1], w * yp[i])
+                if side * pmin >= 0.01 * envd:
+                    continue
+                # the derivative at the cubic's turn, exactly
+                tm = times[i - 1] + u * w
+                gm = d0 + d1 * tm
+                gpm = d1
+                vm = cst[s, c] + lin[s, c] * tm
+                for k in range(K):
+                    e = complex(E[k, i - 1], E[K + k, i - 1]) * np.exp(hm[k] * (u * w))
+                    z = hc[nch + c, k] * e
+                    gm += z.real
+                    gpm += (z * hm[k]).real
+                    vm += (hc[c, k] * e).real
+                if (gm <= 0) == (ya <= 0):
+                    continue
+                va = _value(hc, E, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1]
+                vb = _value(hc, E, K, c, i) + cst[s, c] + lin[s, c] * times[i]
+                g = 0 if ya > 0 else 1
+                if want[c, g]:
+                    nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, u * w, ya, gm, yp[i - 1], gpm, va, vm)
+                if want[c, 1 - g]:
+                    nb = _bracket(br_i, br_f, nb, i - 1, c, 1 - g, u * w, (1 - u) * w, gm, yb, gpm, yp[i], vm, vb)
         # the samples beside each bracket first, so that refinement only runs where it can win
         for b in range(nb):
-            i, c, g = br_k[b], br_c[b], br_s[b]
+            c, g = br_i[b, 1], br_i[b, 2]
             sgn = 1.0 if g == 0 else -1.0
-            vl = cst[s, c] + lin[s, c] * times[i]
-            vr = cst[s, c] + lin[s, c] * times[i + 1]
-            for k in range(K):
-                cr, ci = hc[c, k].real, hc[c, k].imag
-                vl += cr * E[k, i] - ci * E[K + k, i]
-                vr += cr * E[k, i + 1] - ci * E[K + k, i + 1]
-            vl *= sgn
-            vr *= sgn
+            i = br_i[b, 0]
+            off, w = br_f[b, 0], br_f[b, 1]
+            vl, vr = sgn * br_f[b, 6], sgn * br_f[b, 7]
             vs = max(vl, vr)
-            br_v[b] = vs
+            br_f[b, 8] = vs
             if vs > bv[g, s, c]:
                 bv[g, s, c] = vs
-                bt[g, s, c] = t0 + (times[i] if vl >= vr else times[i + 1])
+                bt[g, s, c] = t0 + times[i] + (off if vl >= vr else off + w)
         for b in range(nb):
-            i, c, g = br_k[b], br_c[b], br_s[b]
+            i, c, g = br_i[b, 0], br_i[b, 1], br_i[b, 2]
             sgn = 1.0 if g == 0 else -1.0
-            tl = times[i]
-            wd = times[i + 1] - tl
-            gl, gr = sgn * Y[c, i], sgn * Y[c, i + 1]
-            if not (gl > 0 and gr <= 0) or br_v[b] + wd * max(gl, -gr) < bv[g, s, c] + _NEGLIGIBLE * env[c]:
+            off, wd = br_f[b, 0], br_f[b, 1]
+            gl, gr = sgn * br_f[b, 2], sgn * br_f[b, 3]
+            if not (gl > 0 and gr <= 0) or br_f[b, 8] + wd * max(gl, -gr) < bv[g, s, c] + _NEGLIGIBLE * env[c]:
                 continue
-            hl = hr = lin[s, nch + c]
+            tl = times[i] + off
             for k in range(K):
                 el = complex(E[k, i], E[K + k, i])
+                if off > 0:
+                    el = el * np.exp(hm[k] * off)
                 cdv[k] = hc[nch + c, k] * el
                 cvv[k] = hc[c, k] * el
-                hl += (cdv[k] * hm[k]).real
-                hr += (hc[nch + c, k] * complex(E[k, i + 1], E[K + k, i + 1]) * hm[k]).real
-            _newton(K, hm, cdv, cvv, sgn, wd, gl, gr, sgn * hl, sgn * hr, tl, cst[s, nch + c], lin[s, nch + c],
-                    vals)
+            _newton(K, hm, cdv, cvv, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, nch + c],
+                    lin[s, nch + c], vals)
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, c] + lin[s, c] * (tl + tau))
             if v > bv[g, s, c]:
                 bv[g, s, c] = v
                 bt[g, s, c] = t0 + tl + tau
+
+
+@njit(types.void(types.complex128[:, ::1], _f2, _f3, _f3, types.complex128[:, :, ::1], types.complex128[:, :, ::1]),
+      cache=True, nogil=True, error_model="numpy")
+def modes(lam, mass, damping, stiffness, V, Vinv):  # pragma: no cover - compiled
+    """Eigenvectors and their inverse of ``M x'' + C x' + K x = 0`` in states ``z = (x, v)``, given its eigenvalues.
+
+    Each mode shape is the null vector of ``lam**2 M + lam C + K`` (one step of inverse iteration from the
+    eigenvalue LAPACK found), ``z = (phi, lam phi)`` scaled to unit norm. With M (diagonal), C and K
+    symmetric the pencil ``Q z = lam P z``, ``P = [[C, M], [M, 0]]``, ``Q = [[-K, 0], [0, M]]``, is
+    symmetric, so ``Z^T P Z`` is diagonal and ``Z^-1 = diag(1 / (z^T P z)) Z^T P``: no matrix inverse.
+    A repeated eigenvalue (a Jordan block) makes ``z^T P z`` vanish and the inverse blow up, as its
+    condition number should.
+    """
+    S, N = lam.shape
+    n = N // 2
+    D = np.empty((n, n), np.complex128)
+    y = np.empty(n, np.complex128)
+    w = np.empty(n, np.complex128)
+    perm = np.empty(n, np.int64)
+    for s in range(S):
+        scale = 0.0
+        for i in range(n):
+            for j in range(n):
+                scale = max(scale, abs(stiffness[s, i, j]))
+        for i in range(N):
+            lm = lam[s, i]
+            for r in range(n):
+                for c in range(n):
+                    D[r, c] = lm * damping[s, r, c] + stiffness[s, r, c]
+                D[r, r] += lm * lm * mass[s, r]
+            # LU with partial pivoting; a zero pivot (the matrix is singular at an eigenvalue) becomes tiny
+            for r in range(n):
+                perm[r] = r
+            for c in range(n):
+                p = c
+                for r in range(c + 1, n):
+                    if abs(D[r, c]) > abs(D[p, c]):
+                        p = r
+                if p != c:
+                    for j in range(n):
+                        D[c, j], D[p, j] = D[p, j], D[c, j]
+                    perm[c], perm[p] = perm[p], perm[c]
+                if D[c, c] == 0:
+                    D[c, c] = 1e-300 + 1e-16 * (scale + abs(lm) ** 2 * mass[s, c])
+                for r in range(c + 1, n):
+                    f = D[r, c] / D[c, c]
+                    D[r, c] = f
+                    for j in range(c + 1, n):
+                        D[r, j] -= f * D[c, j]
+            # inverse iteration: U y = 1 first (Wilkinson's start, which no mode can be orthogonal to
+            # for every matrix), then one full step L U y' = P y
+            for r in range(n - 1, -1, -1):
+                acc = 1.0 + 0j
+                for j in range(r + 1, n):
+                    acc -= D[r, j] * y[j]
+                y[r] = acc / D[r, r]
+            big = 0.0
+            for r in range(n):
+                big = max(big, abs(y[r]))
+            for r in range(n):
+                w[r] = y[perm[r]] / big
+            for r in range(n):
+                acc = w[r]
+                for j in range(r):
+                    acc -= D[r, j] * y[j]
+                y[r] = acc
+            for r in range(n - 1, -1, -1):
+                acc = y[r]
+                for j in range(r + 1, n):
+                    acc -= D[r, j] * y[j]
+                y[r] = acc / D[r, r]
+            nrm = 0.0
+            for r in range(n):
+                nrm += abs(y[r]) ** 2 * (1.0 + abs(lm) ** 2)
+            nrm = math.sqrt(nrm)
+            for r in range(n):
+                V[s, r, i] = y[r] / nrm
+                V[s, n + r, i] = lm * y[r] / nrm
+        for i in range(N):
+            lm = lam[s, i]
+            a = 0j
+            for r in range(n):
+                cphi = 0j
+                for c in range(n):
+                    cphi += V[s, c, i] * damping[s, c, r]
+                mphi = V[s, r, i] * mass[s, r]
+                Vinv[s, i, r] = cphi + lm * mphi
+                Vinv[s, i, n + r] = mphi
+                a += (cphi + 2 * lm * mphi) * V[s, r, i]
+            for j in range(N):
+                Vinv[s, i, j] /= a

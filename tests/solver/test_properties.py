@@ -476,3 +476,22 @@ def test_single_run_keeps_its_digits_in_a_stiff_light_body():
     for ref in (fine, coarse):
         assert abs(ref.max["b0.acceleration"].value - bp.max[0, 0]) <= 1e-9 * abs(bp.max[0, 0])
         assert abs(ref.min["b0.acceleration"].value - bp.min[0, 0]) <= 1e-9 * abs(bp.min[0, 0])
+
+
+def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
+    # seeded fuzz: b2's velocity levels off near t = 0.12 s; its acceleration dips across zero and back
+    # between two search samples (no sign change at the samples), hiding a maximum 8.5e-6 above the one found
+    bodies = [Body("b0", 25.41875093636683), Body("b1", 34.92205633056178),
+              Body("b2", 178.1332653113233, 0.0, 0.5491094847019258),
+              Body("b3", 11.551272857455139, 0.0, 0.38392938919735137)]
+    els = [Element("e0", "b0", "b1", 45490.10967903597, 0.2150629459483363),
+           Element("e1", "b1", "b2", 8910.411043926693, 557.8260270052552),
+           Element("e2", "b2", "b3", 365006.24828650575, 1.6126965600051473),
+           Element("e3", "b3", "ground", 576.9271965292003, 81.63481773113381)]
+    m = LinearModel(bodies, els, [Load("b3", make_pulse("half_sine", peak_force=5589.665161724003,
+                                                        duration=0.1315195403792244))])
+    end = 0.4125405820019457
+    ref = simulate(m, end, 1e-5).peaks.max["b2.velocity"]
+    bp = batch_peaks(m, end_time=end, channels=["b2.velocity"])
+    assert ref.time == pytest.approx(0.12214794, abs=1e-6)
+    assert bp.max[0, 0] == pytest.approx(ref.value, rel=1e-9) and bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
