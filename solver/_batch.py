@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import modes, search
+from ._kernels import search
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -240,29 +240,23 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
-    Km = np.einsum("ei,se,ej->sij", D, k, D)
-    Cm = np.einsum("ei,se,ej->sij", D, c, D)
     A = np.zeros((S, N, N))
     A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n] = -minv[:, :, None] * Km
-    A[:, n:, n:] = -minv[:, :, None] * Cm
+    A[:, n:, :n] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, k, D)
+    A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    lam = np.linalg.eigvals(A)
-    V = np.empty((S, N, N), complex)
-    Vinv = np.empty((S, N, N), complex)
-    with np.errstate(all="ignore"):
-        modes(np.ascontiguousarray(lam, dtype=complex), mass, Cm, Km, V, Vinv)
-        # V has unit columns, so ||V||_F = sqrt(N): the Frobenius condition number, never below the
-        # 2-norm one, costs one norm of the inverse
-        cond = math.sqrt(N) * np.sqrt(np.sum(Vinv.real ** 2 + Vinv.imag ** 2, axis=(1, 2)))
-    bad = ~np.isfinite(cond) | (cond > _COND_LIMIT)
+    lam, V = np.linalg.eig(A)
     # a rigid-body mode (zero eigenvalue) or a repeated one is a Jordan block that modal sums cannot
     # represent; LAPACK returns it split by about sqrt(eps) with a modest condition number
     scale0 = np.max(np.abs(lam), axis=1) + 1.0
     gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
-    bad |= np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
-    V[bad] = np.eye(N)
-    Vinv[bad] = np.eye(N)
+    bad = np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
+    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V))
+    # LAPACK's eigenvectors have unit norm, so ||V||_F = sqrt(N): the Frobenius condition number, never
+    # below the 2-norm one, costs one norm of the inverse
+    with np.errstate(all="ignore"):
+        cond = math.sqrt(N) * np.sqrt(np.sum(np.abs(Vinv) ** 2, axis=(1, 2)))
+    bad |= ~np.isfinite(cond) | (cond > _COND_LIMIT)
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     q = np.einsum("sij,sj->si", Vinv, z0)
@@ -321,6 +315,20 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
 
 
 
+
+
+def _inverse(V: CArray) -> CArray:
+    """Batched inverse; an exactly singular matrix (a defective model) gets NaN, not an exception."""
+    try:
+        return np.asarray(np.linalg.inv(V), dtype=np.complex128)
+    except np.linalg.LinAlgError:
+        out = np.full_like(V, np.nan)
+        for s in range(V.shape[0]):
+            try:
+                out[s] = np.linalg.inv(V[s])
+            except np.linalg.LinAlgError:
+                pass
+        return out
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
