@@ -16,6 +16,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgebal
 
+from ._kernels import doubling, expm
 from ._model import LinearModel, Load
 from ._pulses import Term
 
@@ -49,7 +50,29 @@ class Piece:
             B, _, _, d, info = dgebal(self.A, scale=1, permute=0)
             self.balanced = (B, d) if info == 0 else (self.A, np.ones(self.A.shape[0]))
         B, d = self.balanced
-        return np.asarray(d[:, None] * sla.expm(B * tau) / d[None, :])
+        E = d[:, None] * expm(np.ascontiguousarray(B * tau, dtype=float)) / d[None, :]
+        # the exosystem's own block, exactly: its rounding (1 + 1e-16 on a ramp's constant) would compound
+        # over the thousands of steps a run takes
+        q = self.G.shape[1]
+        if q:
+            N = self.A.shape[0] - q
+            E[N:, :N] = 0.0
+            E[N:, N:] = _exo_exp(self.A[N:, N:], tau)
+        return np.asarray(E)
+
+
+def _exo_exp(S: Array, tau: float) -> Array:
+    """``expm(S tau)`` of an exosystem: 2x2 blocks ``[[0, a], [b, 0]]`` (a ramp or a rotation), in closed form."""
+    out = np.zeros_like(S)
+    for i in range(0, S.shape[0], 2):
+        a, b = S[i, i + 1], S[i + 1, i]
+        if a * b < 0:
+            w = math.sqrt(-a * b)
+            c, s = math.cos(w * tau), math.sin(w * tau)
+            out[i:i + 2, i:i + 2] = [[c, a * s / w], [b * s / w, c]]
+        else:
+            out[i:i + 2, i:i + 2] = [[1.0, a * tau], [b * tau, 1.0]]
+    return out
 
 
 def _shift(term: Term, delta: float) -> Term:
@@ -193,7 +216,7 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
         if pc.count > 0:
             s0 = first * h - pc.start
             block[0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
-            _doubling(powers(pi), block)
+            doubling(powers(pi)[0], block)
             tail = pc.end - (stop - 1) * h
             pc.z_end = block[-1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[-1]
         else:

@@ -476,93 +476,58 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 bt[g, s, c] = t0 + tl + tau
 
 
-@njit(types.void(types.complex128[:, ::1], _f2, _f3, _f3, types.complex128[:, :, ::1], types.complex128[:, :, ::1]),
-      cache=True, nogil=True, error_model="numpy")
-def modes(lam, mass, damping, stiffness, V, Vinv):  # pragma: no cover - compiled
-    """Eigenvectors and their inverse of ``M x'' + C x' + K x = 0`` in states ``z = (x, v)``, given its eigenvalues.
+@njit(types.void(_f2, _f2), cache=True, nogil=True)
+def doubling(step, out):  # pragma: no cover - compiled
+    """Fill rows ``out[k] = out[0] @ step**k`` in O(log k) matrix products (``step`` is the transposed propagator)."""
+    count = out.shape[0]
+    filled = 1
+    Q = step.copy()
+    while filled < count:
+        k = min(filled, count - filled)
+        np.dot(out[:k], Q, out[filled:filled + k])
+        filled += k
+        if filled < count:
+            Q = np.dot(Q, Q)
 
-    Each mode shape is the null vector of ``lam**2 M + lam C + K`` (one step of inverse iteration from the
-    eigenvalue LAPACK found), ``z = (phi, lam phi)`` scaled to unit norm. With M (diagonal), C and K
-    symmetric the pencil ``Q z = lam P z``, ``P = [[C, M], [M, 0]]``, ``Q = [[-K, 0], [0, M]]``, is
-    symmetric, so ``Z^T P Z`` is diagonal and ``Z^-1 = diag(1 / (z^T P z)) Z^T P``: no matrix inverse.
-    A repeated eigenvalue (a Jordan block) makes ``z^T P z`` vanish and the inverse blow up, as its
-    condition number should.
+
+_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
+           10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+@njit(types.float64(_f2), cache=True, nogil=True)
+def _norm1(A):  # pragma: no cover - compiled
+    """Largest column sum of absolute values."""
+    out = 0.0
+    for j in range(A.shape[1]):
+        col = 0.0
+        for i in range(A.shape[0]):
+            col += abs(A[i, j])
+        out = max(out, col)
+    return out
+
+
+@njit(_f2(_f2), cache=True, nogil=True)
+def expm(A):  # pragma: no cover - compiled
+    """Matrix exponential: Pade [13/13] with scaling and squaring (Higham 2005).
+
+    Degree 13 after scaling to 1-norm <= theta_13 has a backward error below the unit roundoff for
+    every matrix; Higham's lower degrees for small norms only save time.
     """
-    S, N = lam.shape
-    n = N // 2
-    D = np.empty((n, n), np.complex128)
-    y = np.empty(n, np.complex128)
-    w = np.empty(n, np.complex128)
-    perm = np.empty(n, np.int64)
-    for s in range(S):
-        scale = 0.0
-        for i in range(n):
-            for j in range(n):
-                scale = max(scale, abs(stiffness[s, i, j]))
-        for i in range(N):
-            lm = lam[s, i]
-            for r in range(n):
-                for c in range(n):
-                    D[r, c] = lm * damping[s, r, c] + stiffness[s, r, c]
-                D[r, r] += lm * lm * mass[s, r]
-            # LU with partial pivoting; a zero pivot (the matrix is singular at an eigenvalue) becomes tiny
-            for r in range(n):
-                perm[r] = r
-            for c in range(n):
-                p = c
-                for r in range(c + 1, n):
-                    if abs(D[r, c]) > abs(D[p, c]):
-                        p = r
-                if p != c:
-                    for j in range(n):
-                        D[c, j], D[p, j] = D[p, j], D[c, j]
-                    perm[c], perm[p] = perm[p], perm[c]
-                if D[c, c] == 0:
-                    D[c, c] = 1e-300 + 1e-16 * (scale + abs(lm) ** 2 * mass[s, c])
-                for r in range(c + 1, n):
-                    f = D[r, c] / D[c, c]
-                    D[r, c] = f
-                    for j in range(c + 1, n):
-                        D[r, j] -= f * D[c, j]
-            # inverse iteration: U y = 1 first (Wilkinson's start, which no mode can be orthogonal to
-            # for every matrix), then one full step L U y' = P y
-            for r in range(n - 1, -1, -1):
-                acc = 1.0 + 0j
-                for j in range(r + 1, n):
-                    acc -= D[r, j] * y[j]
-                y[r] = acc / D[r, r]
-            big = 0.0
-            for r in range(n):
-                big = max(big, abs(y[r]))
-            for r in range(n):
-                w[r] = y[perm[r]] / big
-            for r in range(n):
-                acc = w[r]
-                for j in range(r):
-                    acc -= D[r, j] * y[j]
-                y[r] = acc
-            for r in range(n - 1, -1, -1):
-                acc = y[r]
-                for j in range(r + 1, n):
-                    acc -= D[r, j] * y[j]
-                y[r] = acc / D[r, r]
-            nrm = 0.0
-            for r in range(n):
-                nrm += abs(y[r]) ** 2 * (1.0 + abs(lm) ** 2)
-            nrm = math.sqrt(nrm)
-            for r in range(n):
-                V[s, r, i] = y[r] / nrm
-                V[s, n + r, i] = lm * y[r] / nrm
-        for i in range(N):
-            lm = lam[s, i]
-            a = 0j
-            for r in range(n):
-                cphi = 0j
-                for c in range(n):
-                    cphi += V[s, c, i] * damping[s, c, r]
-                mphi = V[s, r, i] * mass[s, r]
-                Vinv[s, i, r] = cphi + lm * mphi
-                Vinv[s, i, n + r] = mphi
-                a += (cphi + 2 * lm * mphi) * V[s, r, i]
-            for j in range(N):
-                Vinv[s, i, j] /= a
+    n = A.shape[0]
+    norm = _norm1(A)
+    if not math.isfinite(norm):
+        return np.full((n, n), np.nan)
+    s = max(int(math.ceil(math.log2(norm / _THETA13))), 0) if norm > _THETA13 else 0
+    X = A * (0.5 ** s)
+    b = _PADE13
+    eye = np.eye(n)
+    X2 = np.dot(X, X)
+    X4 = np.dot(X2, X2)
+    X6 = np.dot(X4, X2)
+    U = np.dot(X, np.dot(X6, b[13] * X6 + b[11] * X4 + b[9] * X2) + b[7] * X6 + b[5] * X4 + b[3] * X2 + b[1] * eye)
+    V = np.dot(X6, b[12] * X6 + b[10] * X4 + b[8] * X2) + b[6] * X6 + b[4] * X4 + b[2] * X2 + b[0] * eye
+    R = np.ascontiguousarray(np.linalg.solve(V - U, V + U))
+    for _ in range(s):
+        R = np.dot(R, R)
+    return R
