@@ -14,9 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dgebal
 
-from ._kernels import doubling, expm
+from ._kernels import balance, doubling, exo_exp, expm
 from ._model import LinearModel, Load
 from ._pulses import Term
 
@@ -47,8 +46,7 @@ class Piece:
         # a diagonal similarity by powers of two (exact) evens out the units of x and v; the exponential
         # of a stiff model keeps far more digits that way
         if self.balanced is None:
-            B, _, _, d, info = dgebal(self.A, scale=1, permute=0)
-            self.balanced = (B, d) if info == 0 else (self.A, np.ones(self.A.shape[0]))
+            self.balanced = balance(np.ascontiguousarray(self.A, dtype=float))
         B, d = self.balanced
         E = d[:, None] * expm(np.ascontiguousarray(B * tau, dtype=float)) / d[None, :]
         # the exosystem's own block, exactly: its rounding (1 + 1e-16 on a ramp's constant) would compound
@@ -57,22 +55,8 @@ class Piece:
         if q:
             N = self.A.shape[0] - q
             E[N:, :N] = 0.0
-            E[N:, N:] = _exo_exp(self.A[N:, N:], tau)
+            E[N:, N:] = exo_exp(np.ascontiguousarray(self.A[N:, N:]), tau)
         return np.asarray(E)
-
-
-def _exo_exp(S: Array, tau: float) -> Array:
-    """``expm(S tau)`` of an exosystem: 2x2 blocks ``[[0, a], [b, 0]]`` (a ramp or a rotation), in closed form."""
-    out = np.zeros_like(S)
-    for i in range(0, S.shape[0], 2):
-        a, b = S[i, i + 1], S[i + 1, i]
-        if a * b < 0:
-            w = math.sqrt(-a * b)
-            c, s = math.cos(w * tau), math.sin(w * tau)
-            out[i:i + 2, i:i + 2] = [[c, a * s / w], [b * s / w, c]]
-        else:
-            out[i:i + 2, i:i + 2] = [[1.0, a * tau], [b * tau, 1.0]]
-    return out
 
 
 def _shift(term: Term, delta: float) -> Term:

@@ -531,3 +531,67 @@ def expm(A):  # pragma: no cover - compiled
     for _ in range(s):
         R = np.dot(R, R)
     return R
+
+
+@njit(_f2(_f2, types.float64), cache=True, nogil=True)
+def exo_exp(S, tau):  # pragma: no cover - compiled
+    """``expm(S tau)`` of an exosystem: 2x2 blocks ``[[0, a], [b, 0]]`` (a ramp or a rotation), in closed form."""
+    q = S.shape[0]
+    out = np.zeros((q, q))
+    for i in range(0, q, 2):
+        a, b = S[i, i + 1], S[i + 1, i]
+        if a * b < 0:
+            w = math.sqrt(-a * b)
+            c, s = math.cos(w * tau), math.sin(w * tau)
+            out[i, i], out[i, i + 1], out[i + 1, i], out[i + 1, i + 1] = c, a * s / w, b * s / w, c
+        else:
+            out[i, i], out[i, i + 1], out[i + 1, i], out[i + 1, i + 1] = 1.0, a * tau, b * tau, 1.0
+    return out
+
+
+@njit(types.Tuple((_f2, _f1))(_f2), cache=True, nogil=True)
+def balance(A):  # pragma: no cover - compiled
+    """``(D^-1 A D, diag D)`` with D a diagonal of powers of two evening out row and column norms (LAPACK gebal).
+
+    An exact similarity: the exponential of the balanced matrix, scaled back, is that of A with far
+    fewer digits lost where the units of the states differ by many orders of magnitude.
+    """
+    n = A.shape[0]
+    B = A.copy()
+    d = np.ones(n)
+    for _sweep in range(100):
+        done = True
+        for i in range(n):
+            c = 0.0
+            r = 0.0
+            for j in range(n):
+                if j != i:
+                    c += B[j, i] * B[j, i]
+                    r += B[i, j] * B[i, j]
+            c, r = math.sqrt(c), math.sqrt(r)
+            if c == 0.0 or r == 0.0:
+                continue
+            f = 1.0
+            s = c + r
+            g = r / 2.0
+            while c < g and f < 1e150:
+                f *= 2.0
+                c *= 2.0
+                r /= 2.0
+                g /= 2.0
+            g = c / 2.0
+            while g >= r and f > 1e-150:
+                f /= 2.0
+                c /= 2.0
+                g /= 2.0
+                r *= 2.0
+            if c + r >= 0.95 * s:
+                continue
+            d[i] *= f
+            done = False
+            for j in range(n):
+                B[i, j] /= f
+                B[j, i] *= f
+        if done:
+            break
+    return B, d
