@@ -128,22 +128,6 @@ def build_pieces(model: LinearModel, end_time: float) -> list[Piece]:
     return pieces
 
 
-def _doubling(powers: list[Array], out: Array) -> None:
-    """Fill rows ``out[k] = P**k @ out[0]`` (time-major, C-contiguous) in O(log k) products.
-
-    ``powers`` holds ``(P**(2**j)).T`` for j = 0, 1, ...; it is extended in place as needed.
-    """
-    count = out.shape[0]
-    filled, level = 1, 0
-    while filled < count:
-        k = min(filled, count - filled)
-        np.dot(out[:k], powers[level], out=out[filled:filled + k])
-        filled += k
-        level += 1
-        if filled < count and level == len(powers):
-            powers.append(np.dot(powers[-1], powers[-1]))
-
-
 def grid_size(end_time: float, h: float) -> int:
     """Number of samples of the grid 0, h, ..., <= end_time."""
     ratio = end_time / h

@@ -27,7 +27,8 @@ from ._crush import (
     ElasticPlastic,
     NonlinearModel,
 )
-from ._engine import ExoPiece, Piece, _doubling, exo_pieces, grid_size
+from ._engine import ExoPiece, Piece, exo_pieces, grid_size
+from ._kernels import doubling
 from ._model import Element
 from ._simulate import (
     TAYLOR_RADIUS,
@@ -758,7 +759,7 @@ def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: flo
         else:
             s0 = j * hs - t
             blk[0] = z if s0 <= 1e-15 * max(1.0, t) else sys.state(z, s0)
-        _doubling(sys.powers, blk)
+        doubling(sys.powers[0], blk)
         times = np.arange(j, j + k, dtype=float) * hs
         hit = _search(sys, z_prev, t_prev, blk, times)
         if hit is not None:

@@ -101,13 +101,15 @@ def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pra
 
 
 @njit(types.boolean(types.complex128[::1], types.float64[:, ::1], types.int64, types.int64, types.float64,
-                    types.float64[::1]), cache=True, nogil=True, error_model="numpy")
-def _above(mu, amp, K, nch, t, need):  # pragma: no cover - compiled
+                    types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
+def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
     """Whether the envelope ``sum_k amp[c, k] e^{Re(mu_k) t}`` of some channel c reaches ``need[c]``."""
+    for k in range(K):
+        decay[k] = math.exp(mu[k].real * t)
     for c in range(nch):
         e = 0.0
         for k in range(K):
-            e += amp[c, k] * math.exp(mu[k].real * t)
+            e += amp[c, k] * decay[k]
         if e >= need[c]:
             return True
     return False
@@ -245,6 +247,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     seg_d = np.empty(2 * Kmax + 2)
     env = np.empty(nch)
     need = np.empty(nch)
+    rel = np.empty(Kmax)  # scratch
     ratio = np.empty(Kmax, np.complex128)
     cur = np.empty(Kmax, np.complex128)
     cdv = np.empty(Kmax, np.complex128)
@@ -289,7 +292,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             lo_i, hi_i = 0, H  # horizon[lo_i] is above (or lo_i == 0); none from hi_i on is
             while hi_i - lo_i > 1:
                 i = hi_i - 1 if grows else (lo_i + hi_i) // 2
-                if _above(hm, amp, K, nch, L * horizon[i], need):
+                if _above(hm, amp, K, nch, L * horizon[i], need, rel):
                     lo_i = i
                     if grows:
                         break
