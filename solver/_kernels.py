@@ -115,7 +115,7 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
     return False
 
 
-@njit(types.int64(types.complex128[::1], types.float64[:, ::1], types.float64, types.float64, types.float64,
+@njit(types.int64(types.complex128[::1], types.float64[:, :], types.float64, types.float64, types.float64,
                   types.float64, types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
 def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma: no cover - compiled
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
@@ -258,6 +258,11 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     # and its offset from that sample, width, derivative, slope and value at both ends, best end value
     br_f = np.empty((cap, 9))
     cand = np.empty(F + int(max_search) + 2, np.int64)  # steps holding a sign change or a dip
+    mcap = F + int(max_search) + 2
+    e_buf = np.empty(2 * Kmax * mcap)  # per-scenario work arrays, allocated once
+    t_buf = np.empty(mcap)
+    c_buf = np.empty(4 * nch * Kmax)
+    y_buf = np.empty(2 * nch * mcap)
     for s in range(S):
         if bad[s]:
             continue
@@ -305,7 +310,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             for k in range(K):
                 a += amp[c, k]
             env[c] = a
-        nseg = _segments(hm[:K].copy(), amp[:, :K].copy(), L, spacing, coarser, split, seg_n, seg_d)
+        nseg = _segments(hm[:K], amp[:, :K], L, spacing, coarser, split, seg_n, seg_d)
         total = 0.0
         for j in range(nseg):
             total += seg_n[j]
@@ -314,8 +319,8 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             continue
         M = F + int(total) + 1
         d_first = seg_d[0] if nseg > 0 else 0.0
-        E = np.empty((2 * K, M))  # real parts of the exponentials, then imaginary parts
-        times = np.empty(M)
+        E = e_buf[:2 * K * M].reshape((2 * K, M))  # real parts of the exponentials, then imaginary parts
+        times = t_buf[:M]
         # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products);
         # then back to 0 once (a step of negative width, never a bracket) and along the segments
         times[0] = 0.0
@@ -375,7 +380,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
         # the derivative and its slope on the grid (one matrix product)
-        C = np.empty((2 * nch, 2 * K))
+        C = c_buf[:4 * nch * K].reshape((2 * nch, 2 * K))
         for c in range(nch):
             for k in range(K):
                 z = hc[nch + c, k]
@@ -384,7 +389,8 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 z = z * hm[k]
                 C[nch + c, k] = z.real
                 C[nch + c, K + k] = -z.imag
-        Y = np.dot(C, E)
+        Y = y_buf[:2 * nch * M].reshape((2 * nch, M))
+        np.dot(C, E, Y)
         # brackets: sign changes of the derivative over a positive width, and dips of it across zero
         # inside one step (a plateau of the value: two turns between samples), split at the dip
         nb = 0
