@@ -347,8 +347,12 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
         return {"rows": 0, "ok": 0, "metrics": {}, "best": []}
     stats: dict[str, Any] = {}
     ok = np.zeros(0, bool)
-    for cols in column_groups(n_rows, len(metrics)):
+    groups = column_groups(n_rows, len(metrics))
+    kept: tuple[list[int], np.ndarray] | None = None  # the one group of every column, kept for the ranking
+    for cols in groups:
         Y, ok = metric_columns(session=session, row=row, cols=cols)
+        if len(groups) == 1:
+            kept = (cols, Y)
         good = Y[ok]
         for j, c in enumerate(cols):
             col = good[:, j]
@@ -360,7 +364,8 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
             stats[metrics[c]] = {"count": int(col.size), "min": float(col.min()), "max": float(col.max()),
                                  "mean": float(col.mean()), "std": float(col.std())} | {
                 f"q{round(p * 100):02d}": float(v) for p, v in zip(QUANTILES, q, strict=True)}
-        del Y, good
+        del good
+    del Y
     best: list[dict[str, Any]] = []
     key = rank_key(req, metrics)
     if key is not None and ok.any():
@@ -369,11 +374,11 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
             # best means what the optimiser means: feasible first, then objective (or target error)
             need = req.metric_names()
             cols = [metrics.index(m) for m in need]
-            Y, ok = metric_columns(session=session, row=row, cols=cols)
+            Y = kept[1][:, cols] if kept else metric_columns(session=session, row=row, cols=cols)[0]
             score = st.penalised(req, need, Y, ok)
             score = np.where(score >= 1e30, np.inf, score)
         else:
-            Y, ok = metric_columns(session=session, row=row, cols=[c])
+            Y = kept[1][:, [c]] if kept else metric_columns(session=session, row=row, cols=[c])[0]
             score = sign * (np.abs(Y[:, 0]) if absolute else Y[:, 0])
             score = np.where(ok & np.isfinite(score), score, np.inf)
         k = min(max(BEST_ROWS, req.keep_histories), int(np.isfinite(score).sum()))
@@ -387,9 +392,10 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
         index = np.array([a for a, _ in bounds])[chunk] + top - starts[chunk]
         wanted = {int(i): rank for rank, i in enumerate(index)}
         found: dict[int, dict[str, Any]] = {}
-        for a, X, Yc, okc in iter_rows(session=session, row=row):
-            for i in [i for i in wanted if a <= i < a + X.shape[0]]:
-                found[i] = _row(i, params, metrics, X[i - a], Yc[i - a], bool(okc[i - a]))
+        for a0 in sorted({int(x) for x in np.array([a for a, _ in bounds])[chunk]}):  # only the chunks holding them
+            for a, X, Yc, okc in iter_rows(session=session, row=row, first=a0, last=a0 + 1):
+                for i in [i for i in wanted if a <= i < a + X.shape[0]]:
+                    found[i] = _row(i, params, metrics, X[i - a], Yc[i - a], bool(okc[i - a]))
         best = [found[i] for i in sorted(found, key=wanted.__getitem__)]
     rank = "optimizer score (feasible first)" if req.kind == "optimize" and req.rank_by is None else (
         metrics[key[0]] if key else None)

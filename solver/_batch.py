@@ -251,11 +251,11 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     scale0 = np.max(np.abs(lam), axis=1) + 1.0
     gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
     bad = np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
-    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V))
+    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V) if bad.any() else V)
     # LAPACK's eigenvectors have unit norm, so ||V||_F = sqrt(N): the Frobenius condition number, never
     # below the 2-norm one, costs one norm of the inverse
     with np.errstate(all="ignore"):
-        cond = math.sqrt(N) * np.sqrt(np.sum(np.abs(Vinv) ** 2, axis=(1, 2)))
+        cond = math.sqrt(N) * np.sqrt(np.sum(Vinv.real ** 2 + Vinv.imag ** 2, axis=(1, 2)))
     bad |= ~np.isfinite(cond) | (cond > _COND_LIMIT)
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
@@ -292,13 +292,15 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
             else:
                 a1 = a0 = np.zeros((S, N), complex)
         qh = q - qr.sum(axis=2) - a0
-        Zc = np.concatenate([V * qh[:, None, :], V @ qr], axis=2)  # z(s) = Re(Zc e^{mu s}) + Z0 + Z1 s
+        # z(s) = Re(Zc e^{mu s}) + Z0 + Z1 s with Zc = [V diag(qh), V qr]; only the rows searched are formed
+        Vb = V[:, base, :]
+        Zc = np.concatenate([Vb * qh[:, None, :], Vb @ qr], axis=2)
         Z0 = np.einsum("sij,sj->si", V, a0).real
         Z1 = np.einsum("sij,sj->si", V, a1).real
         # a = v' term by term: mu times the velocity coefficients (the rows of A V = V diag(lam) and of the
         # forced response), which keeps the rounding of M^-1 K x + M^-1 C v out of small accelerations
         mupow = np.stack([np.ones_like(mu), mu, mu * mu], axis=1)
-        coef = Zc[:, base, :] * mupow[:, power, :]
+        coef = Zc * mupow[:, power, :]
         poly_terms = np.concatenate([Z0, Z1, np.zeros((S, 1))], axis=1)
         cst, lin = poly_terms[:, cst_at], poly_terms[:, lin_at]
         search(mu, np.ascontiguousarray(coef), np.ascontiguousarray(cst), np.ascontiguousarray(lin),
@@ -308,12 +310,10 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         if ip == len(pieces) - 1:
             break
         eL = np.exp(mu * pc.length[:, None])
-        zL = np.einsum("sik,sk->si", Zc, eL).real + Z0 + Z1 * pc.length[:, None]
+        modal = qh * eL[:, :N] + np.einsum("sir,sr->si", qr, eL[:, N:])
+        zL = np.einsum("sij,sj->si", V, modal).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
-
-
-
 
 
 
