@@ -604,3 +604,41 @@ def balance(A):  # pragma: no cover - compiled
         if done:
             break
     return B, d
+
+
+@njit(types.Tuple((types.int64[::1], types.int64[::1], _f1))(_f2, _f2, _f1, types.float64),
+      cache=True, nogil=True, error_model="numpy")
+def plateau_candidates(Yd, Ydd, dt, frac):  # pragma: no cover - compiled
+    """Steps where a derivative (rows of ``Yd``, slopes ``Ydd``) may dip across zero and back unseen.
+
+    The derivative keeps its sign at both ends of the step, its slope turns toward zero and away, and
+    the cubic through the two values and slopes comes within ``frac`` of the row's largest
+    ``|Yd|`` of zero. Returns the rows, the steps and the cubic's turn as a fraction of the step.
+    """
+    R, M = Yd.shape
+    rows = np.empty(64, np.int64)
+    cols = np.empty(64, np.int64)
+    us = np.empty(64)
+    n = 0
+    for r in range(R):
+        top = 0.0
+        for i in range(M):
+            top = max(top, abs(Yd[r, i]))
+        for i in range(M - 1):
+            if (Ydd[r, i] < 0) == (Ydd[r, i + 1] < 0):  # the slope keeps its sign: most steps, cheaply
+                continue
+            a, b = Yd[r, i], Yd[r, i + 1]
+            na = a <= 0
+            side = -1.0 if na else 1.0
+            if (na != (b <= 0)) | (not dt[i] > 0) | (side * Ydd[r, i] >= 0) | (side * Ydd[r, i + 1] <= 0):
+                continue
+            u, p = _cubic_turn(a, b, dt[i] * Ydd[r, i], dt[i] * Ydd[r, i + 1])
+            if side * p >= frac * top:
+                continue
+            if n == rows.shape[0]:
+                rows = np.concatenate((rows, np.empty(n, np.int64)))
+                cols = np.concatenate((cols, np.empty(n, np.int64)))
+                us = np.concatenate((us, np.empty(n)))
+            rows[n], cols[n], us[n] = r, i, u
+            n += 1
+    return rows[:n].copy(), cols[:n].copy(), us[:n].copy()

@@ -495,3 +495,7 @@ def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
     bp = batch_peaks(m, end_time=end, channels=["b2.velocity"])
     assert ref.time == pytest.approx(0.12214794, abs=1e-6)
     assert bp.max[0, 0] == pytest.approx(ref.value, rel=1e-9) and bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
+    # a single run's search grid has the same hole where the output interval sets it (7 ms: 1.4e-6 low)
+    for h in (4.3e-3, 7e-3, 2e-2):
+        got = simulate(m, end, h).peaks.max["b2.velocity"]
+        assert got.value == pytest.approx(ref.value, rel=1e-9) and got.time == pytest.approx(ref.time, abs=1e-6)
