@@ -159,19 +159,6 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
             cache[key] = pieces[pi].phi(tau)
         return cache[key]
 
-    squarings: dict[int, list[Array]] = {}
-
-    def powers(pi: int) -> list[Array]:
-        if pi not in squarings:
-            if pieces[pi].A.shape[0] == N:
-                # the leading blocks of an augmented system's powers are the free system's powers
-                for pj, lst in squarings.items():
-                    if pieces[pj].A.shape[0] > N:
-                        squarings[pi] = [np.ascontiguousarray(Q[:N, :N]) for Q in lst]
-                        return squarings[pi]
-            squarings[pi] = [phi(pi, h).T.copy()]
-        return squarings[pi]
-
     for pi, pc in enumerate(pieces):
         last = pi == len(pieces) - 1
         first = math.ceil(pc.start / h - 1e-9)
@@ -184,7 +171,7 @@ def propagate(pieces: list[Piece], z0: Array, h: float, n_samples: int) -> None:
         if pc.count > 0:
             s0 = first * h - pc.start
             block[0] = za if abs(s0) < 1e-15 else phi(pi, s0) @ za
-            doubling(powers(pi)[0], block)
+            doubling(np.ascontiguousarray(phi(pi, h).T), block)
             tail = pc.end - (stop - 1) * h
             pc.z_end = block[-1].copy() if abs(tail) < 1e-15 else phi(pi, tail) @ block[-1]
         else:

@@ -89,7 +89,7 @@ class System:
     n_bodies: int = 0
     lin: LinearPart | None = None
     hs: float = 0.0
-    powers: list[Array] = field(default_factory=list)
+    step: Array | None = None  # transposed propagator over hs
     ak: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # (A w)^k / k! with w = ak_width
     ak_width: float = 0.0
     gk: Array = field(default_factory=lambda: np.zeros((0, 0, 0)))  # guards A^k / k!
@@ -731,10 +731,9 @@ def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: flo
     r = max(1, math.ceil(sys.omega * h / (math.pi / 4)), math.ceil(sys.rho * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // n_samples))
     hs = h / r
-    if not sys.powers or sys.hs != hs:
+    if sys.step is None or sys.hs != hs:
         sys.hs = hs
-        sys.powers = [sys.propagator(hs).T.copy()]
-        sys.hs = hs
+        sys.step = np.ascontiguousarray(sys.propagator(hs).T)
     j = math.ceil(t / hs - 1e-9)
     if j * hs < t:
         j += 1
@@ -755,11 +754,11 @@ def _run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: flo
         chunk = min(4 * chunk, 8192)
         blk = np.empty((k, z.size))
         if zl:
-            np.dot(z_prev, sys.powers[0], out=blk[0])
+            np.dot(z_prev, sys.step, out=blk[0])
         else:
             s0 = j * hs - t
             blk[0] = z if s0 <= 1e-15 * max(1.0, t) else sys.state(z, s0)
-        doubling(sys.powers[0], blk)
+        doubling(sys.step, blk)
         times = np.arange(j, j + k, dtype=float) * hs
         hit = _search(sys, z_prev, t_prev, blk, times)
         if hit is not None:
