@@ -230,8 +230,6 @@ _OCTAVE_POINTS = 2.0 ** -np.arange(_OCTAVES, 4, -1.0)
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
-
-
 def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, pick: NDArray[np.int_],
                  want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
     n = len(model.bodies)
@@ -314,7 +312,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         zL = np.einsum("sij,sj->si", V, modal).real + Z0 + Z1 * pc.length[:, None]
         q = np.einsum("sij,sj->si", Vinv, zL)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
-
 
 
 def _inverse(V: CArray) -> CArray:
