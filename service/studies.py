@@ -365,7 +365,8 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
                                  "mean": float(col.mean()), "std": float(col.std())} | {
                 f"q{round(p * 100):02d}": float(v) for p, v in zip(QUANTILES, q, strict=True)}
         del good
-    del Y
+        if kept is None:
+            del Y  # a group at a time within the summary budget
     best: list[dict[str, Any]] = []
     key = rank_key(req, metrics)
     if key is not None and ok.any():

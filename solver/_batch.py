@@ -258,7 +258,7 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     q = np.einsum("sij,sj->si", Vinv, z0)
-    scale = np.max(np.abs(lam), axis=1) + 1.0
+    scale = scale0
     nch = pick.size
     rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's, in x, v, a, jerk
     order, body = rows // n, rows % n

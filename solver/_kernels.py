@@ -253,13 +253,13 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     cdv = np.empty(Kmax, np.complex128)
     cvv = np.empty(Kmax, np.complex128)
     vals = np.empty(2)
-    cap = 2 * nch * (F + int(max_search) + 2)
-    br_i = np.empty((cap, 3), np.int64)  # brackets: left grid sample, channel, sign (0 max, 1 min)
+    # per-scenario work arrays, allocated once and grown to the longest grid met (not to max_search)
+    mcap = F + 512
+    br_i = np.empty((2 * nch * mcap, 3), np.int64)  # brackets: left grid sample, channel, sign (0 max, 1 min)
     # and its offset from that sample, width, derivative, slope and value at both ends, best end value
-    br_f = np.empty((cap, 9))
-    cand = np.empty(F + int(max_search) + 2, np.int64)  # steps holding a sign change or a dip
-    mcap = F + int(max_search) + 2
-    e_buf = np.empty(2 * Kmax * mcap)  # per-scenario work arrays, allocated once
+    br_f = np.empty((2 * nch * mcap, 9))
+    cand = np.empty(mcap, np.int64)  # steps holding a sign change or a dip
+    e_buf = np.empty(2 * Kmax * mcap)
     t_buf = np.empty(mcap)
     c_buf = np.empty(4 * nch * Kmax)
     y_buf = np.empty(2 * nch * mcap)
@@ -318,6 +318,14 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             bad[s] = True
             continue
         M = F + int(total) + 1
+        if M > mcap:
+            mcap = 2 * M
+            br_i = np.empty((2 * nch * mcap, 3), np.int64)
+            br_f = np.empty((2 * nch * mcap, 9))
+            cand = np.empty(mcap, np.int64)
+            e_buf = np.empty(2 * Kmax * mcap)
+            t_buf = np.empty(mcap)
+            y_buf = np.empty(2 * nch * mcap)
         d_first = seg_d[0] if nseg > 0 else 0.0
         E = e_buf[:2 * K * M].reshape((2 * K, M))  # real parts of the exponentials, then imaginary parts
         times = t_buf[:M]

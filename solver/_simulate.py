@@ -455,33 +455,33 @@ def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Ar
             np.concatenate([ts[:i + 1], ts[i] + width * frac, ts[i + 1:]]))
 
 
-def _split_plateaus(A: Array, C: Array, S: Array, ts: Array) -> tuple[Array, Array]:
+def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Array, Array]:
     """Insert a state where a channel's derivative dips across zero and back inside one search step.
 
     A value that levels off can turn twice between two samples while its derivative keeps its sign at
     both. Where the derivative's slope turns inside a step (toward zero, then away), the cubic through
     the two derivatives and slopes is checked; if it comes within 1 % of the derivative's largest sample
     of zero, the derivative is evaluated exactly at the cubic's turn, and a sign change there puts that
-    state on the grid, which turns the step into two brackets.
+    state on the grid, which turns the step into two brackets. ``CA`` maps states to the channels'
+    derivatives; returns the states, their times and the derivatives there.
     """
     dt = np.diff(ts)
-    CA = C @ A
     Yd = CA @ S
     rows, cols, u = plateau_candidates(np.ascontiguousarray(Yd), np.ascontiguousarray((CA @ A) @ S),
                                        np.ascontiguousarray(dt, dtype=float), 0.01)
     if rows.size == 0:
-        return S, ts
+        return S, ts, Yd
     cut: list[tuple[int, float, Array]] = []
     for r, c, uu in zip(rows, cols, u, strict=True):
         z = expm(np.ascontiguousarray(A * (uu * dt[c]))) @ S[:, c]
         if (CA[r] @ z <= 0) != (Yd[r, c] <= 0):
             cut.append((int(c), float(ts[c] + uu * dt[c]), z))
     if not cut:
-        return S, ts
+        return S, ts, Yd
     cut.sort(key=lambda x: (x[0], x[1]))
     at = [c + 1 for c, _, _ in cut]
-    return (np.insert(S, at, np.column_stack([z for _, _, z in cut]), axis=1),
-            np.insert(ts, at, [t for _, t, _ in cut]))
+    Z = np.column_stack([z for _, _, z in cut])
+    return np.insert(S, at, Z, axis=1), np.insert(ts, at, [t for _, t, _ in cut]), np.insert(Yd, at, CA @ Z, axis=1)
 
 
 def extrema_of(names: tuple[str, ...], pieces: list[Piece], maps: list[Array], blocks: list[Array],
@@ -499,8 +499,9 @@ def extrema_of(names: tuple[str, ...], pieces: list[Piece], maps: list[Array], b
         S = np.column_stack([pc.z_start[:, None], Z, pc.z_end[:, None]])
         ts = np.concatenate([[pc.start], tg, [pc.end]])
         S, ts = _subdivide_first_step(pc.A, S, ts, rho[pi])
-        S, ts = _split_plateaus(pc.A, C, S, ts)
-        Y, Yd = C @ S, (C @ pc.A) @ S
+        CA = C @ pc.A
+        S, ts, Yd = _split_plateaus(pc.A, CA, S, ts)
+        Y = C @ S
         dt = np.diff(ts)
         neg = Yd <= 0
         change = (neg[:, :-1] != neg[:, 1:]) & (dt[None, :] > 0)
