@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import search
+from ._kernels import modal_piece, modal_start, search, spectrum_check
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -244,25 +244,20 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
     lam, V = np.linalg.eig(A)
-    # a rigid-body mode (zero eigenvalue) or a repeated one is a Jordan block that modal sums cannot
-    # represent; LAPACK returns it split by about sqrt(eps) with a modest condition number
-    scale0 = np.max(np.abs(lam), axis=1) + 1.0
-    gap = np.where(np.eye(N, dtype=bool)[None], np.inf, np.abs(lam[:, :, None] - lam[:, None, :]))
-    bad = np.any(np.abs(lam) < 1e-7 * scale0[:, None], axis=1) | (np.min(gap, axis=(1, 2)) < 1e-7 * scale0)
-    Vinv = _inverse(np.where(bad[:, None, None], np.eye(N), V) if bad.any() else V)
-    # LAPACK's eigenvectors have unit norm, so ||V||_F = sqrt(N): the Frobenius condition number, never
-    # below the 2-norm one, costs one norm of the inverse
-    with np.errstate(all="ignore"):
-        cond = math.sqrt(N) * np.sqrt(np.sum(Vinv.real ** 2 + Vinv.imag ** 2, axis=(1, 2)))
-    bad |= ~np.isfinite(cond) | (cond > _COND_LIMIT)
-    beta = Vinv[:, :, n:] @ Bn  # (S, N, L)
+    lam, V = np.ascontiguousarray(lam), np.ascontiguousarray(V)
+    scale = np.empty(S)
+    bad = np.zeros(S, bool)
+    spectrum_check(lam, scale, bad)
+    Vinv = np.ascontiguousarray(_inverse(np.where(bad[:, None, None], np.eye(N), V) if bad.any() else V))
+    L = Bn.shape[2]
+    beta = np.empty((S, N, L), complex)
+    q = np.empty((S, N), complex)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
-    q = np.einsum("sij,sj->si", Vinv, z0)
-    scale = scale0
+    modal_start(Vinv, np.ascontiguousarray(Bn), z0, _COND_LIMIT, beta, q, bad)
     nch = pick.size
     rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's, in x, v, a, jerk
     order, body = rows // n, rows % n
-    base = np.where(order == 0, body, n + body)  # the row of Zc that each row is mu**power times
+    base = np.where(order == 0, body, n + body)  # the row of the state that each row is mu**power times
     power = np.maximum(order - 1, 0)
     zero = 2 * N  # of [Z0, Z1, 0]: the constant and linear terms of each row
     cst_at = np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero)
@@ -272,45 +267,17 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     pieces = _pulse_pieces(kind, F, T, end_time)
     for ip, pc in enumerate(pieces):
         R = pc.nu.shape[1]
-        mu = np.concatenate([lam, pc.nu], axis=1)  # (S, K)
-        with np.errstate(all="ignore"):
-            if R:
-                den = pc.nu[:, None, :] - lam[:, :, None]
-                bad |= np.any(np.abs(den) < 1e-6 * scale[:, None, None], axis=(1, 2))
-                qr = (beta @ pc.g) / den
-            else:
-                qr = np.zeros((S, N, 0), complex)
-            P0 = np.einsum("sil,sl->si", beta, pc.p0)
-            P1 = np.einsum("sil,sl->si", beta, pc.p1)
-            poly = bool(np.any(pc.p0) or np.any(pc.p1))
-            if poly:
-                bad |= np.any(np.abs(lam) < 1e-9 * scale[:, None], axis=1)
-                a1 = -P1 / lam
-                a0 = -P0 / lam - P1 / lam**2
-            else:
-                a1 = a0 = np.zeros((S, N), complex)
-        qh = q - qr.sum(axis=2) - a0
-        # z(s) = Re(Zc e^{mu s}) + Z0 + Z1 s with Zc = [V diag(qh), V qr]; only the rows searched are formed
-        Vb = V[:, base, :]
-        Zc = np.concatenate([Vb * qh[:, None, :], Vb @ qr], axis=2)
-        Z0 = np.einsum("sij,sj->si", V, a0).real
-        Z1 = np.einsum("sij,sj->si", V, a1).real
-        # a = v' term by term: mu times the velocity coefficients (the rows of A V = V diag(lam) and of the
-        # forced response), which keeps the rounding of M^-1 K x + M^-1 C v out of small accelerations
-        mupow = np.stack([np.ones_like(mu), mu, mu * mu], axis=1)
-        coef = Zc * mupow[:, power, :]
-        poly_terms = np.concatenate([Z0, Z1, np.zeros((S, 1))], axis=1)
-        cst, lin = poly_terms[:, cst_at], poly_terms[:, lin_at]
-        search(mu, np.ascontiguousarray(coef), np.ascontiguousarray(cst), np.ascontiguousarray(lin),
-               np.ascontiguousarray(pc.start, dtype=float),
+        poly = bool(np.any(pc.p0) or np.any(pc.p1))
+        mu = np.zeros((S, N + R), complex)
+        coef = np.zeros((S, 2 * nch, N + R), complex)
+        cst = np.zeros((S, 2 * nch))
+        lin = np.zeros((S, 2 * nch))
+        modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
+                    np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, base, power,
+                    cst_at, lin_at, mu, coef, cst, lin, bad)
+        search(mu, coef, cst, lin, np.ascontiguousarray(pc.start, dtype=float),
                np.ascontiguousarray(pc.length, dtype=float), want, R == 0 and not poly, _OCTAVE_POINTS, _START - 1,
                _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, bad)
-        if ip == len(pieces) - 1:
-            break
-        eL = np.exp(mu * pc.length[:, None])
-        modal = qh * eL[:, :N] + np.einsum("sir,sr->si", qr, eL[:, N:])
-        zL = np.einsum("sij,sj->si", V, modal).real + Z0 + Z1 * pc.length[:, None]
-        q = np.einsum("sij,sj->si", Vinv, zL)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
 
 

@@ -493,6 +493,165 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 bt[g, s, c] = t0 + tl + tau
 
 
+@njit(types.void(_c2, _f1, _b1), cache=True, nogil=True, error_model="numpy")
+def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
+    """Flag spectra with a zero or a repeated eigenvalue (a Jordan block modal sums cannot represent).
+
+    LAPACK returns such a block split by about sqrt(eps) with a modest condition number, so the test is
+    relative to ``scale = max |lam| + 1``, which is written too.
+    """
+    S, N = lam.shape
+    for s in range(S):
+        top = 0.0
+        for i in range(N):
+            top = max(top, abs(lam[s, i]))
+        sc = top + 1.0
+        scale[s] = sc
+        for i in range(N):
+            if abs(lam[s, i]) < 1e-7 * sc:
+                bad[s] = True
+            for j in range(i + 1, N):
+                if abs(lam[s, i] - lam[s, j]) < 1e-7 * sc:
+                    bad[s] = True
+
+
+@njit(types.void(_c3, _f3, _f2, types.float64, _c3, _c2, _b1), cache=True, nogil=True, error_model="numpy")
+def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - compiled
+    """Modal load and initial-state coefficients ``beta = Vinv[:, n:] Bn``, ``q = Vinv z0``.
+
+    A scenario whose Frobenius condition number ``sqrt(N) ||Vinv||_F`` (LAPACK's eigenvectors have unit
+    norm, so ``||V||_F = sqrt(N)``; never below the 2-norm one) is over ``cond_limit`` or not finite
+    becomes ``bad``.
+    """
+    S, N, _ = Vinv.shape
+    n, L = Bn.shape[1], Bn.shape[2]
+    for s in range(S):
+        fro = 0.0
+        for i in range(N):
+            for j in range(N):
+                z = Vinv[s, i, j]
+                fro += z.real * z.real + z.imag * z.imag
+        cond = math.sqrt(N) * math.sqrt(fro)
+        if not (cond <= cond_limit):
+            bad[s] = True
+        for i in range(N):
+            for ld in range(L):
+                acc = 0j
+                for j in range(n):
+                    acc += Vinv[s, i, n + j] * Bn[s, j, ld]
+                beta[s, i, ld] = acc
+            acc = 0j
+            for j in range(N):
+                acc += Vinv[s, i, j] * z0[s, j]
+            q[s, i] = acc
+
+
+@njit(types.void(_c2, _c3, _c3, _c3, _c2, _c2, _c3, _f2, _f2, _f1, _f1, types.boolean, types.boolean,
+                 types.int64[::1], types.int64[::1], types.int64[::1], types.int64[::1], _c2, _c3, _f2, _f2, _b1),
+      cache=True, nogil=True, error_model="numpy")
+def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advance, base, power, cst_at, lin_at,
+                mu, coef, cst, lin, bad):  # pragma: no cover - compiled
+    """One load piece of every scenario as exponential sums for :func:`search`, and the state at its end.
+
+    On the piece the load is ``Re(sum_r g[:, r] e^{nu_r t}) + p0 + p1 t``; the state is
+    ``z(t) = Re(V (qh e^{lam t} + qr e^{nu t} + a0 + a1 t))`` with ``q`` the modal state at its start.
+    Row j of ``coef`` is state row ``base[j]`` times ``mu**power[j]`` term by term (a derivative of the
+    velocity rows through ``A V = V diag(lam)``, which keeps the rounding of ``M^-1 K x + M^-1 C v`` out
+    of small accelerations); ``cst``/``lin`` pick the polynomial part (``[Re V a0, Re V a1, 0]``).
+    Forcing at an eigenvalue (resonance) or a polynomial load on a zero eigenvalue makes a scenario
+    ``bad``. With ``advance``, ``q`` becomes the modal state at the piece's end.
+    """
+    S, N = lam.shape
+    R = nu.shape[1]
+    Ld = beta.shape[2]
+    J = base.shape[0]
+    qr = np.empty((N, R), np.complex128)
+    qh = np.empty(N, np.complex128)
+    a0 = np.empty(N, np.complex128)
+    a1 = np.empty(N, np.complex128)
+    poly_terms = np.empty(2 * N + 1)
+    w = np.empty(N, np.complex128)
+    zL = np.empty(N)
+    for s in range(S):
+        if bad[s]:
+            continue
+        sc = scale[s]
+        for i in range(N):
+            P0 = 0j
+            P1 = 0j
+            for ld in range(Ld):
+                P0 += beta[s, i, ld] * p0[s, ld]
+                P1 += beta[s, i, ld] * p1[s, ld]
+            la = lam[s, i]
+            if poly:
+                if abs(la) < 1e-9 * sc:
+                    bad[s] = True
+                a1[i] = -P1 / la
+                a0[i] = -P0 / la - P1 / (la * la)
+            else:
+                a1[i] = 0j
+                a0[i] = 0j
+            tot = 0j
+            for r in range(R):
+                den = nu[s, r] - la
+                if abs(den) < 1e-6 * sc:
+                    bad[s] = True
+                acc = 0j
+                for ld in range(Ld):
+                    acc += beta[s, i, ld] * g[s, ld, r]
+                qr[i, r] = acc / den
+                tot += qr[i, r]
+            qh[i] = q[s, i] - tot - a0[i]
+        if bad[s]:
+            continue
+        for k in range(N):
+            mu[s, k] = lam[s, k]
+        for r in range(R):
+            mu[s, N + r] = nu[s, r]
+        for b in range(N):
+            z0 = 0j
+            z1 = 0j
+            for i in range(N):
+                z0 += V[s, b, i] * a0[i]
+                z1 += V[s, b, i] * a1[i]
+            poly_terms[b] = z0.real
+            poly_terms[N + b] = z1.real
+        poly_terms[2 * N] = 0.0
+        for j in range(J):
+            b = base[j]
+            p = power[j]
+            for k in range(N):
+                m = lam[s, k]
+                f = 1.0 + 0j if p == 0 else (m if p == 1 else m * m)
+                coef[s, j, k] = V[s, b, k] * qh[k] * f
+            for r in range(R):
+                acc = 0j
+                for i in range(N):
+                    acc += V[s, b, i] * qr[i, r]
+                m = nu[s, r]
+                f = 1.0 + 0j if p == 0 else (m if p == 1 else m * m)
+                coef[s, j, N + r] = acc * f
+            cst[s, j] = poly_terms[cst_at[j]]
+            lin[s, j] = poly_terms[lin_at[j]]
+        if advance:
+            Lp = length[s]
+            for i in range(N):
+                acc = qh[i] * np.exp(lam[s, i] * Lp) + a0[i] + a1[i] * Lp
+                for r in range(R):
+                    acc += qr[i, r] * np.exp(nu[s, r] * Lp)
+                w[i] = acc
+            for b in range(N):
+                acc = 0j
+                for i in range(N):
+                    acc += V[s, b, i] * w[i]
+                zL[b] = acc.real
+            for i in range(N):
+                acc = 0j
+                for b in range(N):
+                    acc += Vinv[s, i, b] * zL[b]
+                q[s, i] = acc
+
+
 @njit(types.void(_f2, _f2), cache=True, nogil=True)
 def doubling(step, out):  # pragma: no cover - compiled
     """Fill rows ``out[k] = out[0] @ step**k`` in O(log k) matrix products (``step`` is the transposed propagator)."""
