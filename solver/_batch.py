@@ -244,7 +244,8 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
     lam, V = np.linalg.eig(A)
-    lam, V = np.ascontiguousarray(lam), np.ascontiguousarray(V)
+    # an all-real spectrum (every mode overdamped) comes back as real arrays
+    lam, V = np.ascontiguousarray(lam, dtype=complex), np.ascontiguousarray(V, dtype=complex)
     scale = np.empty(S)
     bad = np.zeros(S, bool)
     spectrum_check(lam, scale, bad)

@@ -297,6 +297,28 @@ def test_batch_finds_a_maximum_between_close_derivative_roots():
     assert bp.max[0, 0] == pytest.approx(ref.value, rel=1e-9) and bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
 
 
+def test_batch_of_overdamped_models_with_an_all_real_spectrum():
+    # LAPACK returns real eigenvalues and eigenvectors when every mode is overdamped; the compiled
+    # modal pass takes complex ones
+    m = LinearModel([Body("a", 2.0, 0.0, 1.5), Body("b", 5.0)],
+                    [Element("ab", "a", "b", 1e4, 2e3), Element("bg", "b", "ground", 2e4, 4e3)],
+                    [Load("a", make_pulse("half_sine", peak_force=5e3, duration=0.05))])
+    S = 3
+    stiff = np.array([[1e4, 2e4], [2e4, 1e4], [5e3, 3e4]])
+    assert np.all(np.linalg.eigvals(m.state_matrices()[0]).imag == 0)
+    bp = batch_peaks(m, stiffness=stiff, end_time=1.0)
+    assert (bp.method == "modal").all()
+    for s in range(S):
+        sub = LinearModel(m.bodies, [replace(e, stiffness=float(stiff[s, j])) for j, e in enumerate(m.elements)],
+                          m.loads)
+        assert np.all(np.linalg.eigvals(sub.state_matrices()[0]).imag == 0)
+        pk = simulate(sub, 1.0, 1e-3).peaks
+        for j, name in enumerate(bp.channels):
+            scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
+            assert abs(bp.max[s, j] - pk.max[name].value) <= 1e-9 * scale, (s, name)
+            assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
+
+
 def test_batch_matches_single_runs_on_random_chains():
     # seeded fuzz (review of issue 6): 1-3 bodies in a chain to ground, damping ratios down to 1e-4, random
     # initial states, every pulse shape, random channel subsets and extrema; trial 19 had a 9.5e-6 m
