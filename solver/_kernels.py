@@ -26,6 +26,14 @@ def _exp(z):  # pragma: no cover - compiled
     return np.exp(z)
 
 
+@njit(types.float64(types.float64), cache=True, nogil=True, error_model="numpy")
+def _rexp(x):  # pragma: no cover - compiled
+    """``_exp`` of a real argument: the same series, in real arithmetic (so the same rounding)."""
+    if abs(x) < 0.00390625:
+        return 1.0 + x * (1.0 + x * (0.5 + x * (1.0 / 6 + x * (1.0 / 24 + x * (1.0 / 120 + x * (1.0 / 720))))))
+    return math.exp(x)
+
+
 @njit(types.float64(types.int64, types.complex128[::1], types.complex128[::1], types.complex128[::1],
                     types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
                     types.float64, types.float64, types.float64, types.float64[::1]),
@@ -171,14 +179,23 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma
     return nseg
 
 
-@njit(types.float64(types.complex128[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64),
-      cache=True, nogil=True, error_model="numpy")
-def _value(hc, E, K, c, i):  # pragma: no cover - compiled
-    """``Re(sum_k hc[c, k] e_k)`` at grid sample ``i`` (E holds real parts, then imaginary parts)."""
+@njit(types.float64(types.complex128[:, ::1], types.float64[:, ::1], types.int64[::1], types.int64, types.int64,
+                    types.int64), cache=True, nogil=True, error_model="numpy")
+def _value(hc, E, im, K, c, i):  # pragma: no cover - compiled
+    """``Re(sum_k hc[c, k] e_k)`` at grid sample ``i`` (E holds real parts, then imaginary parts at rows ``im``)."""
     v = 0.0
     for k in range(K):
-        v += hc[c, k].real * E[k, i] - hc[c, k].imag * E[K + k, i]
+        v += hc[c, k].real * E[k, i]
+        if im[k] >= 0:
+            v -= hc[c, k].imag * E[im[k], i]
     return v
+
+
+@njit(types.complex128(types.float64[:, ::1], types.int64[::1], types.int64, types.int64),
+      cache=True, nogil=True, error_model="numpy")
+def _sample(E, im, k, i):  # pragma: no cover - compiled
+    """``e_k`` at grid sample ``i``."""
+    return complex(E[k, i], E[im[k], i] if im[k] >= 0 else 0.0)
 
 
 @njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
@@ -226,9 +243,9 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     every channel, sampled at ``length * horizon``, stays below what is already found.
 
     The derivative is sampled on piecewise-uniform segments (``_segments``), preceded by 0, the points
-    ``first`` (fractions 2**-k of the first step) and ``uniform - 1`` equal steps of it: a channel that
-    starts at rest can turn twice within its first step, at a time scale set by the load and the initial
-    state rather than by any mode. The piece's ends and the samples beside every sign change count as
+    ``first`` (fractions 2**-k of the first step) and ``uniform`` equal steps of it, up to its end: a
+    channel that starts at rest can turn twice within its first step, at a time scale set by the load and
+    the initial state rather than by any mode, and so can one whose piece is a single step. The piece's ends and the samples beside every sign change count as
     candidates; a bracket whose bound (best end sample plus width times the larger end slope) can beat
     the channel's best by more than rounding is refined by safeguarded Newton. ``bv`` holds
     ``sign * value`` (sign 0 is the maximum, 1 the minimum) at ``bt``, the piece's absolute time
@@ -238,7 +255,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     S, Kmax = mu.shape
     nch = coef.shape[1] // 2
     n_oct = first.shape[0]
-    F = n_oct + uniform
+    F = n_oct + uniform + 1
     H = horizon.shape[0]
     hm = np.empty(Kmax, np.complex128)
     hc = np.empty((2 * nch, Kmax), np.complex128)
@@ -248,11 +265,10 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     env = np.empty(nch)
     need = np.empty(nch)
     rel = np.empty(Kmax)  # scratch
-    ratio = np.empty(Kmax, np.complex128)
-    cur = np.empty(Kmax, np.complex128)
     cdv = np.empty(Kmax, np.complex128)
     cvv = np.empty(Kmax, np.complex128)
     vals = np.empty(2)
+    im = np.empty(Kmax, np.int64)  # the row of E holding each exponential's imaginary part; -1 for a real one
     # per-scenario work arrays, allocated once and grown to the longest grid met (not to max_search)
     mcap = F + 512
     br_i = np.empty((2 * nch * mcap, 3), np.int64)  # brackets: left grid sample, channel, sign (0 max, 1 min)
@@ -327,49 +343,78 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             t_buf = np.empty(mcap)
             y_buf = np.empty(2 * nch * mcap)
         d_first = seg_d[0] if nseg > 0 else 0.0
-        E = e_buf[:2 * K * M].reshape((2 * K, M))  # real parts of the exponentials, then imaginary parts
+        # a real exponent's imaginary row would be zeros: only complex ones get one (the products below
+        # are then real ones, with the same rounding as complex products with zero imaginary parts)
+        Ke = K
+        for k in range(K):
+            if hm[k].imag != 0:
+                im[k] = Ke
+                Ke += 1
+            else:
+                im[k] = -1
+        E = e_buf[:Ke * M].reshape((Ke, M))  # real parts of the exponentials, then imaginary parts
         times = t_buf[:M]
         # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products);
         # then back to 0 once (a step of negative width, never a bracket) and along the segments
         times[0] = 0.0
-        for k in range(K):
-            E[k, 0] = 1.0
-            E[K + k, 0] = 0.0
         for i in range(1, n_oct + 1):
-            t = d_first * first[i - 1]
-            times[i] = t
-            for k in range(K):
-                e = _exp(hm[k] * t)
-                E[k, i] = e.real
-                E[K + k, i] = e.imag
-        for k in range(K):
-            ratio[k] = _exp(hm[k] * (d_first / uniform))
-            cur[k] = 1.0
+            times[i] = d_first * first[i - 1]
         for i in range(n_oct + 1, F):
             times[i] = d_first * ((i - n_oct) / uniform)
-            for k in range(K):
-                cur[k] = cur[k] * ratio[k]
-                E[k, i] = cur[k].real
-                E[K + k, i] = cur[k].imag
+        times[F] = 0.0
         m = F
-        times[m] = 0.0
-        for k in range(K):
-            cur[k] = 1.0
-            E[k, m] = 1.0
-            E[K + k, m] = 0.0
         t = 0.0
         for j in range(nseg):
             ds = seg_d[j]
-            for k in range(K):
-                ratio[k] = np.exp(hm[k] * ds)
             for _i in range(int(seg_n[j])):
                 m += 1
                 t += ds
                 times[m] = t
-                for k in range(K):
-                    cur[k] = cur[k] * ratio[k]
-                    E[k, m] = cur[k].real
-                    E[K + k, m] = cur[k].imag
+        for k in range(K):
+            z = hm[k]
+            row = E[k]
+            row[0] = 1.0
+            row[F] = 1.0
+            if im[k] < 0:
+                x = z.real
+                for i in range(1, n_oct + 1):
+                    row[i] = _rexp(x * times[i])
+                r = _rexp(x * (d_first / uniform))
+                c = 1.0
+                for i in range(n_oct + 1, F):
+                    c = c * r
+                    row[i] = c
+                m = F
+                c = 1.0
+                for j in range(nseg):
+                    r = math.exp(x * seg_d[j])
+                    for _i in range(int(seg_n[j])):
+                        m += 1
+                        c = c * r
+                        row[m] = c
+                continue
+            irow = E[im[k]]
+            irow[0] = 0.0
+            irow[F] = 0.0
+            for i in range(1, n_oct + 1):
+                e = _exp(z * times[i])
+                row[i] = e.real
+                irow[i] = e.imag
+            rz = _exp(z * (d_first / uniform))
+            cz = 1.0 + 0j
+            for i in range(n_oct + 1, F):
+                cz = cz * rz
+                row[i] = cz.real
+                irow[i] = cz.imag
+            m = F
+            cz = 1.0 + 0j
+            for j in range(nseg):
+                rz = np.exp(z * seg_d[j])
+                for _i in range(int(seg_n[j])):
+                    m += 1
+                    cz = cz * rz
+                    row[m] = cz.real
+                    irow[m] = cz.imag
         last = M - 1
         # the piece's ends
         for c in range(nch):
@@ -377,7 +422,9 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             vl = cst[s, c] + lin[s, c] * times[last]
             for k in range(K):
                 vf += hc[c, k].real
-                vl += hc[c, k].real * E[k, last] - hc[c, k].imag * E[K + k, last]
+                vl += hc[c, k].real * E[k, last]
+                if im[k] >= 0:
+                    vl -= hc[c, k].imag * E[im[k], last]
             for g in range(2):
                 sgn = 1.0 if g == 0 else -1.0
                 if sgn * vl > sgn * vf:
@@ -388,15 +435,17 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
         # the derivative and its slope on the grid (one matrix product)
-        C = c_buf[:4 * nch * K].reshape((2 * nch, 2 * K))
+        C = c_buf[:2 * nch * Ke].reshape((2 * nch, Ke))
         for c in range(nch):
             for k in range(K):
                 z = hc[nch + c, k]
                 C[c, k] = z.real
-                C[c, K + k] = -z.imag
+                if im[k] >= 0:
+                    C[c, im[k]] = -z.imag
                 z = z * hm[k]
                 C[nch + c, k] = z.real
-                C[nch + c, K + k] = -z.imag
+                if im[k] >= 0:
+                    C[nch + c, im[k]] = -z.imag
         Y = y_buf[:2 * nch * M].reshape((2 * nch, M))
         np.dot(C, E, Y)
         # brackets: sign changes of the derivative over a positive width, and dips of it across zero
@@ -431,8 +480,8 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                     g = 0 if ya > 0 else 1
                     if want[c, g]:
                         nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i],
-                                      _value(hc, E, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1],
-                                      _value(hc, E, K, c, i) + cst[s, c] + lin[s, c] * times[i])
+                                      _value(hc, E, im, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1],
+                                      _value(hc, E, im, K, c, i) + cst[s, c] + lin[s, c] * times[i])
                     continue
                 side = 1.0 if ya > 0 else -1.0
                 u, pmin = _cubic_turn(ya, yb, w * yp[i - 1], w * yp[i])
@@ -444,15 +493,15 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 gpm = d1
                 vm = cst[s, c] + lin[s, c] * tm
                 for k in range(K):
-                    e = complex(E[k, i - 1], E[K + k, i - 1]) * np.exp(hm[k] * (u * w))
+                    e = _sample(E, im, k, i - 1) * np.exp(hm[k] * (u * w))
                     z = hc[nch + c, k] * e
                     gm += z.real
                     gpm += (z * hm[k]).real
                     vm += (hc[c, k] * e).real
                 if (gm <= 0) == (ya <= 0):
                     continue
-                va = _value(hc, E, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1]
-                vb = _value(hc, E, K, c, i) + cst[s, c] + lin[s, c] * times[i]
+                va = _value(hc, E, im, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1]
+                vb = _value(hc, E, im, K, c, i) + cst[s, c] + lin[s, c] * times[i]
                 g = 0 if ya > 0 else 1
                 if want[c, g]:
                     nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, u * w, ya, gm, yp[i - 1], gpm, va, vm)
@@ -479,7 +528,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 continue
             tl = times[i] + off
             for k in range(K):
-                el = complex(E[k, i], E[K + k, i])
+                el = _sample(E, im, k, i)
                 if off > 0:
                     el = el * np.exp(hm[k] * off)
                 cdv[k] = hc[nch + c, k] * el

@@ -319,6 +319,21 @@ def test_batch_of_overdamped_models_with_an_all_real_spectrum():
             assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
 
 
+def test_batch_finds_a_maximum_in_the_last_sixteenth_of_a_single_step_piece():
+    # seeded fuzz: the modes are slow against the triangular pulse's first half, which is one search step;
+    # the first step's uniform points stopped at 15/16 of it, and a maximum 0.3 ms before the half's end,
+    # with the derivative of one sign at both ends of the step, was lost (7e-8 of the channel's scale)
+    bodies = [Body("b0", 116.936, 0.0, 0.14062), Body("b1", 108.245, 0.0, 0.10870), Body("b2", 97.244)]
+    els = [Element("e0", "b0", "b1", 1514.34, 8.4162), Element("e1", "b1", "b2", 232.891, 0.31755),
+           Element("e2", "b2", "ground", 25889.4, 31.734), Element("g0", "b0", "ground", 36598.5, 4.7276)]
+    m = LinearModel(bodies, els, [Load("b1", make_pulse("triangular", peak_force=-7735.8, duration=0.0329376))])
+    bp = batch_peaks(m, end_time=0.34, channels=["b2.displacement"], extrema=["max"])
+    pk = simulate(m, 0.34, 1e-4).peaks
+    ref, scale = pk.max["b2.displacement"], abs(pk.min["b2.displacement"].value)
+    assert 0.0329376 / 2 * 15 / 16 < ref.time < 0.0329376 / 2
+    assert abs(bp.max[0, 0] - ref.value) <= 1e-9 * scale and abs(bp.t_max[0, 0] - ref.time) <= 1e-6
+
+
 def test_batch_matches_single_runs_on_random_chains():
     # seeded fuzz (review of issue 6): 1-3 bodies in a chain to ground, damping ratios down to 1e-4, random
     # initial states, every pulse shape, random channel subsets and extrema; trial 19 had a 9.5e-6 m
