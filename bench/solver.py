@@ -1,7 +1,8 @@
 """Solver benchmark: paper scenario against solve_ivp RK45 and odeint, and batch throughput.
 
 Run: ``.venv/bin/python bench/solver.py`` (one core: BLAS threads are pinned to 1). The single-run ratios are
-medians over nine rounds in which the three solvers alternate.
+medians over nine rounds in which the three solvers alternate; the batch figures are medians over five rounds
+in which the batch and the odeint loop alternate.
 """
 
 from __future__ import annotations
@@ -148,34 +149,43 @@ def main() -> None:
     kw = {"masses": np.diag(model.M) * f((S, 4)), "stiffness": model.stiffnesses * f((S, 6)),
           "damping": model.dampings * f((S, 6)), "peak_force": F * f((S, 1)), "duration": T * f(S)}
     batch_peaks(model, **{k: v[:64] for k, v in kw.items()})
-    t0 = time.perf_counter()
-    bp = batch_peaks(model, **kw)
-    t_batch = time.perf_counter() - t0
-    fallback = int(np.sum(bp.method != "modal"))
-
     loop_n = 200
-    t0 = time.perf_counter()
-    for s in range(loop_n):
-        m = kw["masses"][s]
-        K = np.einsum("ei,e,ej->ij", model.D, kw["stiffness"][s], model.D)
-        C = np.einsum("ei,e,ej->ij", model.D, kw["damping"][s], model.D)
-        As = np.block([[np.zeros((n, n)), np.eye(n)], [-K / m[:, None], -C / m[:, None]]])
-        Fs, Ts = kw["peak_force"][s, 0], kw["duration"][s]
-        bs = np.zeros(2 * n)
-        bs[n] = 1.0 / m[0]
 
-        def rhs_s(z, tt, As=As, bs=bs, Fs=Fs, Ts=Ts):
-            return As @ z + bs * (Fs * math.sin(math.pi * tt / Ts) if tt < Ts else 0.0)
+    def odeint_loop() -> float:
+        t0 = time.perf_counter()
+        for s in range(loop_n):
+            m = kw["masses"][s]
+            K = np.einsum("ei,e,ej->ij", model.D, kw["stiffness"][s], model.D)
+            C = np.einsum("ei,e,ej->ij", model.D, kw["damping"][s], model.D)
+            As = np.block([[np.zeros((n, n)), np.eye(n)], [-K / m[:, None], -C / m[:, None]]])
+            Fs, Ts = kw["peak_force"][s, 0], kw["duration"][s]
+            bs = np.zeros(2 * n)
+            bs[n] = 1.0 / m[0]
 
-        y = odeint(rhs_s, np.zeros(2 * n), t)
-        acc = As[n:] @ y.T + np.outer(bs[n:], np.where(t < Ts, Fs * np.sin(math.pi * t / Ts), 0.0))
-        np.max(y, axis=0), np.min(y, axis=0), acc.max(axis=1), acc.min(axis=1)
-    t_loop = (time.perf_counter() - t0) / loop_n
+            def rhs_s(z, tt, As=As, bs=bs, Fs=Fs, Ts=Ts):
+                return As @ z + bs * (Fs * math.sin(math.pi * tt / Ts) if tt < Ts else 0.0)
+
+            y = odeint(rhs_s, np.zeros(2 * n), t)
+            acc = As[n:] @ y.T + np.outer(bs[n:], np.where(t < Ts, Fs * np.sin(math.pi * t / Ts), 0.0))
+            np.max(y, axis=0), np.min(y, axis=0), acc.max(axis=1), acc.min(axis=1)
+        return (time.perf_counter() - t0) / loop_n
+
+    # the batch and the odeint loop alternate round by round, like the single-run comparison above
+    batch_rounds: list[tuple[float, float]] = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        bp = batch_peaks(model, **kw)
+        batch_rounds.append((time.perf_counter() - t0, odeint_loop()))
+    t_batch = statistics.median(b for b, _ in batch_rounds)
+    t_loop = statistics.median(lp for _, lp in batch_rounds)
+    batch_ratio = statistics.median(S * lp / b for b, lp in batch_rounds)
+    fallback = int(np.sum(bp.method != "modal"))
     rate = S / t_batch
     print(f"Batch: {S} random scenarios (each parameter x U(0.5, 2)), exact peaks of 12 body channels, one core")
-    print(f"  batch_peaks              {t_batch:7.3f} s    {rate:9.0f} scenarios/s   ({fallback} fell back)")
+    print(f"  batch_peaks              {t_batch:7.3f} s    {rate:9.0f} scenarios/s   ({fallback} fell back; "
+          "median of 5 rounds: " + ", ".join(f"{S / b:.0f}" for b, _ in batch_rounds) + ")")
     print(f"  odeint loop (first {loop_n}) {t_loop * 1e3:7.2f} ms/scenario  {1 / t_loop:9.0f} scenarios/s   "
-          f"ratio {rate * t_loop:6.1f}x")
+          f"median ratio {batch_ratio:6.1f}x (" + ", ".join(f"{S * lp / b:.1f}" for b, lp in batch_rounds) + ")")
 
     def goal(name, measured, target, ok, fmt):
         print(f"GOAL {name}: {fmt.format(measured)} (goal {target}) {'met' if ok else 'missed'}")
@@ -184,7 +194,7 @@ def main() -> None:
     goal("speedup_vs_rk45", ratio_rk45, ">= 500x", ratio_rk45 >= 500, "{:.1f}x")
     goal("worst_relative_error", err_ours, "< 1e-10", err_ours < 1e-10, "{:.2e}")
     goal("batch_throughput", rate, ">= 10000 scenarios/s/core", rate >= 10_000, "{:.0f} scenarios/s")
-    goal("batch_vs_odeint_loop", rate * t_loop, ">= 100x", rate * t_loop >= 100, "{:.1f}x")
+    goal("batch_vs_odeint_loop", batch_ratio, ">= 100x", batch_ratio >= 100, "{:.1f}x")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 Run: ``.venv/bin/python bench/studies.py``. A uvicorn process with two solver workers and SQLite runs the
 study; the throughput is rows stored per second between the job's creation and its end (server clock), and
 the odeint loop integrates the first 200 of the same scenarios (their parameters read back from the API) in
-this process on the same grid, taking sampled peaks. Peak memory is the server process's high-water mark
+this process on the same grid, taking sampled peaks. The two alternate over five rounds; the figures are
+medians, the ratio the median of the rounds' ratios. Peak memory is the server process's high-water mark
 (VmHWM) after a 1,000,000-scenario study, plus that of each worker.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -38,6 +40,7 @@ PARAMETERS = [
     {"path": "vehicle.bumper_beam.mass", "lower": 1.0, "upper": 4.0},
     {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
 ]
+ROUNDS = 5
 METRICS = ["chassis.max_displacement", "chassis.max_velocity", "chassis.max_acceleration",
            "chassis.min_acceleration"]
 
@@ -125,23 +128,32 @@ def main() -> None:
                     pass
                 time.sleep(0.1)
             run_study(c, 20_000)  # warm-up: workers import, evaluators built
-            sid, server_s, wall_s = run_study(c, 100_000)
-            rows = c.get(f"/v1/studies/{sid}/rows", params={"page_size": 200}).json()["rows"]
+            # the study and the odeint loop alternate round by round (the server idle during the loop), so that
+            # a drift in machine speed moves both sides of a round's ratio together
+            rounds: list[tuple[float, float, float]] = []
+            for _ in range(ROUNDS):
+                sid, server_s, wall_s = run_study(c, 100_000)
+                rows = c.get(f"/v1/studies/{sid}/rows", params={"page_size": 200}).json()["rows"]
+                rounds.append((server_s, wall_s, odeint_loop(rows)))
             _, server_1m, wall_1m = run_study(c, 1_000_000)
             mem_server = hwm_kib(proc.pid) / 1024
             mem_workers = [hwm_kib(p) / 1024 for p in descendants(proc.pid)]
     finally:
         proc.terminate()
         proc.wait(30)
-    t_odeint = odeint_loop(rows)
+    server_s = statistics.median(r[0] for r in rounds)
+    wall_s = statistics.median(r[1] for r in rounds)
+    t_odeint = statistics.median(r[2] for r in rounds)
     rate = 100_000 / server_s
-    ratio = rate * t_odeint
+    ratio = statistics.median(100_000 / s * t for s, _, t in rounds)
     print("Sample study (Sobol, 6 parameters of the paper model, 4 chassis metrics), uvicorn + SQLite, 2 workers")
-    print(f"  100,000 scenarios     {server_s:7.2f} s server-side ({wall_s:.2f} s wall)  {rate:9.0f} scenarios/s")
+    print(f"  100,000 scenarios     {server_s:7.2f} s server-side ({wall_s:.2f} s wall)  {rate:9.0f} scenarios/s  "
+          f"(median of {ROUNDS} rounds: " + ", ".join(f"{100_000 / r[0]:.0f}" for r in rounds) + ")")
     print(f"  1,000,000 scenarios   {server_1m:7.2f} s server-side ({wall_1m:.2f} s wall)  "
           f"{1e6 / server_1m:9.0f} scenarios/s")
     print(f"  odeint loop (first 200 of the same scenarios, one core)  {t_odeint * 1e3:.2f} ms/scenario  "
-          f"{1 / t_odeint:7.0f} scenarios/s   ratio {ratio:.0f}x")
+          f"{1 / t_odeint:7.0f} scenarios/s   median ratio of the rounds {ratio:.0f}x ("
+          + ", ".join(f"{100_000 / s * t:.0f}" for s, _, t in rounds) + ")")
     print(f"  peak memory after the 1,000,000 study: server {mem_server:.0f} MiB, workers "
           + ", ".join(f"{m:.0f}" for m in mem_workers) + " MiB")
     print(f"GOAL study_throughput: {rate:.0f} scenarios/s (goal >= 15000 scenarios/s) "
