@@ -124,8 +124,9 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
 
 
 @njit(types.int64(types.complex128[::1], types.float64[:, :], types.float64, types.float64, types.float64,
-                  types.float64, types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
-def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma: no cover - compiled
+                  types.float64, types.float64[::1], types.float64[::1], types.float64[::1]),
+      cache=True, nogil=True, error_model="numpy")
+def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # pragma: no cover - compiled
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
 
     Within each segment the step follows the fastest live time scale ``|mu|`` (not only oscillation: a
@@ -133,25 +134,37 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma
     largest share of any channel (``amp``, channels by exponents) has decayed below 1e-12 of that
     channel's largest modal amplitude. Where a segment's step is over ``coarser`` times the previous
     one's (a fast mode has just died), its first step is split into ``split``: the slow motion left
-    behind can turn twice within it.
+    behind can turn twice within it. ``work`` is scratch of at least ``3 K + nch`` floats.
     """
     K = mu.shape[0]
     nch = amp.shape[0]
-    death = np.empty(K)
+    death = work[:K]
+    cut = work[K:2 * K]
+    size = work[2 * K:3 * K]
+    top = work[3 * K:3 * K + nch]
+    for c in range(nch):
+        t = 0.0
+        for k in range(K):
+            t = max(t, amp[c, k])
+        top[c] = max(t, 1e-300)
     for k in range(K):
+        size[k] = abs(mu[k])
         r = 0.0
         for c in range(nch):
-            top = 0.0
-            for kk in range(K):
-                top = max(top, amp[c, kk])
-            r = max(r, amp[c, k] / max(top, 1e-300))
+            r = max(r, amp[c, k] / top[c])
         life = max(math.log(max(r, 1e-300) / 1e-12), 0.0)
         rate = -mu[k].real
         if rate > 0:
             death[k] = life / rate
         else:
             death[k] = math.inf if r > 0 else 0.0
-    cut = np.sort(np.minimum(death, length))
+        # insertion into the sorted cut times
+        x = min(death[k], length)
+        j = k
+        while j > 0 and cut[j - 1] > x:
+            cut[j] = cut[j - 1]
+            j -= 1
+        cut[j] = x
     nseg = 0
     prev = 0.0
     lo = 0.0
@@ -162,7 +175,7 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d):  # pragma
             om = 0.0
             for k in range(K):
                 if death[k] > lo:
-                    om = max(om, abs(mu[k]))
+                    om = max(om, size[k])
             n = max(math.ceil(span * om / spacing), 1.0)
             d = span / n
             if prev > 0 and d > coarser * prev:
@@ -262,6 +275,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     amp = np.empty((nch, Kmax))
     seg_n = np.empty(2 * Kmax + 2)
     seg_d = np.empty(2 * Kmax + 2)
+    seg_w = np.empty(3 * Kmax + nch)
     env = np.empty(nch)
     need = np.empty(nch)
     rel = np.empty(Kmax)  # scratch
@@ -326,7 +340,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             for k in range(K):
                 a += amp[c, k]
             env[c] = a
-        nseg = _segments(hm[:K], amp[:, :K], L, spacing, coarser, split, seg_n, seg_d)
+        nseg = _segments(hm[:K], amp[:, :K], L, spacing, coarser, split, seg_n, seg_d, seg_w)
         total = 0.0
         for j in range(nseg):
             total += seg_n[j]
