@@ -28,7 +28,7 @@ from ._crush import (
     NonlinearModel,
 )
 from ._engine import ExoPiece, Piece, exo_pieces, grid_size
-from ._kernels import doubling
+from ._kernels import doubling, first_roots, guard_scan
 from ._model import Element
 from ._simulate import (
     TAYLOR_RADIUS,
@@ -46,7 +46,7 @@ IntArray = NDArray[np.intp]
 MAX_SEARCH_SAMPLES = 4_000_000
 CHUNK = 128
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(12)
-_SIG = np.arange(1, 17) / 16.0
+_SIG = np.arange(17) / 16.0
 
 
 @dataclass
@@ -71,8 +71,8 @@ def _powers(x: float, p: int) -> Array:
 
 @functools.lru_cache(maxsize=64)
 def _sample_powers(p: int) -> Array:
-    """``sigma_i ** k`` for the 16 bracketing samples sigma = 1/16 .. 1, shape (16, p+1)."""
-    return np.asarray(_SIG[:, None] ** np.arange(p + 1.0)[None, :])
+    """``sigma_i ** k`` for the bracketing samples sigma = 0, 1/16, .., 1, shape (17, p+1)."""
+    return np.ascontiguousarray(_SIG[:, None] ** np.arange(p + 1.0)[None, :])
 
 
 @dataclass
@@ -176,7 +176,7 @@ class System:
             ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
             self.ak = ak
             self.ak_width = w
-            self.gk = (self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1)
+            self.gk = np.ascontiguousarray((self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1))
         return taylor_degree(self.rho * width)
 
     def taylor(self, tau: float, p: int) -> Array:
@@ -463,91 +463,17 @@ def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
     raise RuntimeError("element modes did not settle")
 
 
-def _horner(c: list[float], x: float) -> tuple[float, float, float]:
-    """Value and first two derivatives of the polynomial with coefficients ``c`` (highest degree first)."""
-    f = df = d2 = 0.0
-    for a in c:
-        d2 = d2 * x + 2.0 * df
-        df = df * x + f
-        f = f * x + a
-    return f, df, d2
-
-
-def _horner1(c: list[float], x: float) -> tuple[float, float]:
-    """Value and first derivative of the polynomial with coefficients ``c`` (highest degree first)."""
-    f = df = 0.0
-    for a in c:
-        df = df * x + f
-        f = f * x + a
-    return f, df
-
-
-def _root(c: list[float], lo: float, hi: float, order: int = 0, start: float | None = None) -> float:
-    """Root in [lo, hi] of the polynomial (``order=0``) or of its derivative (``order=1``, a maximum there),
-    negative at ``lo`` and positive at ``hi`` for ``order=0`` (the reverse for ``order=1``): safeguarded Newton
-    to 1e-14 from ``start`` (default the midpoint)."""
-    sign = 1.0 if order == 0 else -1.0
-    x = 0.5 * (lo + hi) if start is None or not lo <= start <= hi else start
-    for _ in range(100):
-        if order == 0:
-            f, df = _horner1(c, x)
-        else:
-            f, df = _horner(c, x)[1:]
-        if f == 0.0:
-            break
-        if sign * f < 0:
-            lo = x
-        else:
-            hi = x
-        new = x - f / df if df != 0.0 else math.nan
-        if not lo <= new <= hi:
-            new = 0.5 * (lo + hi)
-        elif abs(new - x) <= 1e-14:
-            return new
-        x = new
-        if hi - lo <= 1e-14:
-            break
-    return x
-
-
-def _secant(lo: float, hi: float, f_lo: float, f_hi: float) -> float:
-    """Where the chord through (lo, f_lo) and (hi, f_hi) crosses zero (the midpoint if it does not)."""
-    d = f_hi - f_lo
-    x = lo - f_lo * (hi - lo) / d if d != 0.0 else math.nan
-    return x if lo < x < hi else 0.5 * (lo + hi)
-
-
 def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) -> Array:
     """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (nan if none), from the exact series.
 
     A guard that rises above its threshold and falls back between two of the 16 bracketing samples is found
-    from the maxima of its polynomial (where the derivative changes sign).
+    from the maxima of its polynomial (where the derivative changes sign); see :func:`first_roots`.
     """
     p = sys.series(width)
-    cy = (sys.gk[:p + 1, gi, :] @ z) * sys.taylor(width, p)[:, None]  # in sigma = tau / width, (p+1, ng)
-    cy[0] -= tol
-    vals = np.vstack([cy[:1], _sample_powers(p) @ cy])  # at sigma = 0, 1/16, .., 1: (17, ng)
-    slopes = np.vstack([cy[1:2], _sample_powers(p - 1) @ (cy[1:] * np.arange(1.0, p + 1)[:, None])])  # (17, ng)
-    pos = vals[1:] > 0
-    first = np.where(pos.any(axis=0), pos.argmax(axis=0), 16)
-    # local maxima before the first positive sample: an excursion above zero between samples
-    turns = (slopes[:-1] > 0) & (slopes[1:] <= 0) & (np.arange(16)[:, None] < first[None, :])
-    out = np.full(gi.size, np.nan)
-    for g in np.nonzero((first < 16) | turns.any(axis=0))[0]:
-        c = cy[::-1, g].tolist()  # highest degree first, for Horner
-        fg = int(first[g])
-        for k in np.nonzero(turns[:, g])[0]:
-            if k >= fg:
-                break
-            lo, hi = (float(_SIG[k - 1]) if k else 0.0), float(_SIG[k])
-            xm = _root(c, lo, hi, order=1, start=_secant(lo, hi, float(slopes[k, g]), float(slopes[k + 1, g])))
-            vm = _horner1(c, xm)[0]
-            if vm > 0:
-                out[g] = _root(c, lo, xm, start=_secant(lo, xm, float(vals[k, g]), vm)) * width
-                break
-        if math.isnan(out[g]) and fg < 16:
-            lo, hi = (float(_SIG[fg - 1]) if fg else 0.0), float(_SIG[fg])
-            out[g] = _root(c, lo, hi, start=_secant(lo, hi, float(vals[fg, g]), float(vals[fg + 1, g]))) * width
+    out = np.empty(gi.size)
+    first_roots(sys.gk, np.ascontiguousarray(z, dtype=float), width / sys.ak_width, p,
+                np.ascontiguousarray(gi, dtype=np.int64), np.ascontiguousarray(tol, dtype=float), width,
+                _sample_powers(p), out)
     return out
 
 
@@ -816,20 +742,16 @@ def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
         return None
     ng = sys.guards.shape[0]
     S = np.concatenate((z_prev[None, :], blk))
-    YY = S @ sys.guards_both
-    Y, Yd = YY[:, :ng], YY[:, ng:]
-    tol = 1e-13 * (sys.abs_guards @ np.abs(S).max(axis=0))
+    YY = np.ascontiguousarray(S @ sys.guards_both)
     ts = np.concatenate(((t_prev,), times))
-    dt = (ts[1:] - ts[:-1])[:, None]
-    # a crossing at the right end, or a maximum inside that a concave arc can lift above the threshold
-    cand = (Y[1:] > tol) | ((Yd[:-1] > 0) & (Yd[1:] < 0) & (Y[:-1] + dt * Yd[:-1] > tol))
-    rows = np.logical_or.reduce(cand, axis=1).nonzero()[0]
-    for i in rows:
+    tol = np.empty(ng)
+    cand = np.empty((S.shape[0] - 1, ng), dtype=bool)
+    for i in guard_scan(YY, sys.abs_guards, S, ts, tol, cand):
         width = float(ts[i + 1] - ts[i])
         if width <= 0:
             continue
         # with the candidates, guards within rounding of crossing too (a symmetric twin)
-        gi = np.nonzero(cand[i] | (Y[i + 1] > -1e4 * tol))[0]
+        gi = np.nonzero(cand[i] | (YY[i + 1, :ng] > -1e4 * tol))[0]
         tau = _first_roots(sys, S[i], width, gi, tol[gi])
         fin = tau == tau
         if fin.any():

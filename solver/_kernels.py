@@ -258,9 +258,10 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     The derivative is sampled on piecewise-uniform segments (``_segments``), preceded by 0, the points
     ``first`` (fractions 2**-k of the first step) and ``uniform`` equal steps of it, up to its end: a
     channel that starts at rest can turn twice within its first step, at a time scale set by the load and
-    the initial state rather than by any mode, and so can one whose piece is a single step. The piece's ends and the samples beside every sign change count as
-    candidates; a bracket whose bound (best end sample plus width times the larger end slope) can beat
-    the channel's best by more than rounding is refined by safeguarded Newton. ``bv`` holds
+    the initial state rather than by any mode, and so can one whose piece is a single step. The piece's
+    ends and the samples beside every sign change count as candidates; a bracket whose bound (best end
+    sample plus width times the larger end slope) can beat the channel's best by more than rounding is
+    refined by safeguarded Newton. ``bv`` holds
     ``sign * value`` (sign 0 is the maximum, 1 the minimum) at ``bt``, the piece's absolute time
     ``start + t``. Scenarios already ``bad`` are left alone; those needing more than ``max_search``
     steps become ``bad``.
@@ -872,3 +873,163 @@ def plateau_candidates(Yd, Ydd, dt, frac):  # pragma: no cover - compiled
             rows[n], cols[n], us[n] = r, i, u
             n += 1
     return rows[:n].copy(), cols[:n].copy(), us[:n].copy()
+
+
+# event solver (solver/_hybrid.py) -------------------------------------------------------------------------
+
+
+@njit(types.int64[::1](_f2, _f2, _f2, _f1, _f1, _b2), cache=True, nogil=True, error_model="numpy")
+def guard_scan(YY, absG, S, ts, tol, cand):  # pragma: no cover - compiled
+    """Grid steps where a guard may cross its threshold; fills ``tol`` and ``cand``, returns the steps.
+
+    ``YY`` holds the guards, then their rates, at the states ``S`` (rows) at times ``ts``. A guard's
+    threshold is 1e-13 of its absolute row times the largest absolute state. Step i (from row i to
+    i + 1) is a candidate for a guard that is above its threshold at the step's end, or that has a
+    maximum inside the step (rate from + to -) which the tangent from the start lifts above it.
+    """
+    k1, Na = S.shape
+    ng = absG.shape[0]
+    top = np.zeros(Na)
+    for i in range(k1):
+        for j in range(Na):
+            top[j] = max(top[j], abs(S[i, j]))
+    for g in range(ng):
+        acc = 0.0
+        for j in range(Na):
+            acc += absG[g, j] * top[j]
+        tol[g] = 1e-13 * acc
+    rows = np.empty(k1, np.int64)
+    n = 0
+    for i in range(k1 - 1):
+        dt = ts[i + 1] - ts[i]
+        hit = False
+        for g in range(ng):
+            c = YY[i + 1, g] > tol[g] or (YY[i, ng + g] > 0 and YY[i + 1, ng + g] < 0
+                                          and YY[i, g] + dt * YY[i, ng + g] > tol[g])
+            cand[i, g] = c
+            hit = hit or c
+        if hit:
+            rows[n] = i
+            n += 1
+    return rows[:n].copy()
+
+
+@njit(types.UniTuple(types.float64, 2)(_f1, types.float64), cache=True, nogil=True, error_model="numpy")
+def _horner1(c, x):  # pragma: no cover - compiled
+    """Value and first derivative of the polynomial with coefficients ``c`` (highest degree first)."""
+    f = 0.0
+    df = 0.0
+    for a in c:
+        df = df * x + f
+        f = f * x + a
+    return f, df
+
+
+@njit(types.UniTuple(types.float64, 2)(_f1, types.float64), cache=True, nogil=True, error_model="numpy")
+def _horner12(c, x):  # pragma: no cover - compiled
+    """First and second derivatives of the polynomial with coefficients ``c`` (highest degree first)."""
+    f = 0.0
+    df = 0.0
+    d2 = 0.0
+    for a in c:
+        d2 = d2 * x + 2.0 * df
+        df = df * x + f
+        f = f * x + a
+    return df, d2
+
+
+@njit(types.float64(_f1, types.float64, types.float64, types.int64, types.float64),
+      cache=True, nogil=True, error_model="numpy")
+def _poly_root(c, lo, hi, order, start):  # pragma: no cover - compiled
+    """Root in [lo, hi] of the polynomial (``order=0``, negative at ``lo``) or of its derivative (``order=1``,
+    a maximum): safeguarded Newton to 1e-14 from ``start`` (the midpoint if outside)."""
+    sign = 1.0 if order == 0 else -1.0
+    x = start if lo <= start <= hi else 0.5 * (lo + hi)
+    for _ in range(100):
+        if order == 0:
+            f, df = _horner1(c, x)
+        else:
+            f, df = _horner12(c, x)
+        if f == 0.0:
+            break
+        if sign * f < 0:
+            lo = x
+        else:
+            hi = x
+        new = x - f / df if df != 0.0 else math.nan
+        if not lo <= new <= hi:
+            new = 0.5 * (lo + hi)
+        elif abs(new - x) <= 1e-14:
+            return new
+        x = new
+        if hi - lo <= 1e-14:
+            break
+    return x
+
+
+@njit(types.float64(types.float64, types.float64, types.float64, types.float64),
+      cache=True, nogil=True, error_model="numpy")
+def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
+    """Where the chord through (lo, f_lo) and (hi, f_hi) crosses zero (the midpoint if it does not)."""
+    d = f_hi - f_lo
+    x = lo - f_lo * (hi - lo) / d if d != 0.0 else math.nan
+    return x if lo < x < hi else 0.5 * (lo + hi)
+
+
+@njit(types.void(_f3, _f1, types.float64, types.int64, types.int64[::1], _f1, types.float64, _f2, _f1),
+      cache=True, nogil=True, error_model="numpy")
+def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover - compiled
+    """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (NaN if none), from the exact series.
+
+    ``gk[k]`` are the guards times ``(A w)^k / k!``; with ``ratio = width / w`` the guard's polynomial in
+    ``sigma = tau / width`` has coefficients ``(gk[k] z) ratio^k``. It is sampled (with its slope) at
+    sigma = 0, 1/16, ..., 1 (``spow[i, k] = (i / 16)^k``); a guard positive at a sample, or with a
+    maximum between samples before that which rises above zero, is refined by safeguarded Newton.
+    """
+    ng = gi.shape[0]
+    Na = z.shape[0]
+    cy = np.empty((p + 1, ng))
+    for k in range(p + 1):
+        rk = ratio ** k
+        for j in range(ng):
+            acc = 0.0
+            row = gi[j]
+            for a in range(Na):
+                acc += gk[k, row, a] * z[a]
+            cy[k, j] = acc * rk
+    c = np.empty(p + 1)
+    vals = np.empty(17)
+    slopes = np.empty(17)
+    for j in range(ng):
+        out[j] = math.nan
+        cy[0, j] -= tol[j]
+        vals[0] = cy[0, j]
+        slopes[0] = cy[1, j] if p >= 1 else 0.0
+        for i in range(1, 17):
+            v = 0.0
+            for k in range(p + 1):
+                v += spow[i, k] * cy[k, j]
+            vals[i] = v
+            d = 0.0
+            for k in range(1, p + 1):
+                d += spow[i, k - 1] * (cy[k, j] * k)
+            slopes[i] = d
+        first = 16
+        for i in range(16):
+            if vals[i + 1] > 0:
+                first = i
+                break
+        for k in range(p + 1):
+            c[k] = cy[p - k, j]  # highest degree first, for Horner
+        for k in range(first):
+            if not (slopes[k] > 0 and slopes[k + 1] <= 0):
+                continue
+            lo, hi = k / 16.0, (k + 1) / 16.0
+            xm = _poly_root(c, lo, hi, 1, _secant(lo, hi, slopes[k], slopes[k + 1]))
+            vm = _horner1(c, xm)[0]
+            if vm > 0:
+                out[j] = _poly_root(c, lo, xm, 0, _secant(lo, xm, vals[k], vm)) * width
+                break
+        if math.isnan(out[j]) and first < 16:
+            lo, hi = first / 16.0, (first + 1) / 16.0
+            out[j] = _poly_root(c, lo, hi, 0, _secant(lo, hi, vals[first], vals[first + 1])) * width
