@@ -28,7 +28,7 @@ from ._crush import (
     NonlinearModel,
 )
 from ._engine import ExoPiece, Piece, exo_pieces, grid_size
-from ._kernels import doubling, first_roots, guard_scan
+from ._kernels import doubling, first_roots, guard_scan, leading_sign, scaled_powers
 from ._model import Element
 from ._simulate import (
     TAYLOR_RADIUS,
@@ -222,18 +222,6 @@ def _coeffs(e: object, mode: int, seg: int, dmax: float) -> tuple[float, float, 
     return e.forces[seg] - e.slopes[seg] * e.points[seg], e.slopes[seg], e.damping
 
 
-def _scaled_powers(A: Array, count: int) -> Array:
-    """``A^k / k!`` for k < count, by doubling the stack of known powers (O(log count) products)."""
-    stack = np.empty((1, *A.shape))
-    stack[0] = np.eye(A.shape[0])
-    top = A.copy()  # A^len(stack)
-    while stack.shape[0] < count:
-        stack = np.concatenate([stack, stack @ top])
-        top = top @ top
-    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, count)]))
-    return np.asarray(stack[:count] / fact[:, None, None])
-
-
 @dataclass
 class LinearPart:
     """What a configuration's system shares with every other one of the same modes: all but the constant column."""
@@ -250,7 +238,7 @@ class LinearPart:
     def powers(self, count: int, width: float) -> Array:
         """``(L w)^k / k!`` for k < count."""
         if self.P.shape[0] < count or self.P_width != width:
-            self.P = _scaled_powers(self.A * width, count)
+            self.P = scaled_powers(np.ascontiguousarray(self.A * width), count)
             self.P_width = width
         return self.P[:count]
 
@@ -420,26 +408,9 @@ def initial_config(model: NonlinearModel) -> Config:
 
 def _leading_sign(sys: System, z: Array) -> Array:
     """Sign of every guard just after the instant of state ``z`` (first significant derivative)."""
-    ng = sys.guards.shape[0]
-    if ng == 0:
+    if sys.guards.shape[0] == 0:
         return np.zeros(0)
-    g0 = sys.guards @ z
-    tol0 = 1e-12 * (sys.abs_guards @ np.abs(z)) + 1e-300
-    if (g0 < -tol0).all():
-        return -np.ones(ng)
-    out = np.zeros(ng)
-    v, s = z.copy(), np.abs(z)
-    absA, absG = sys.abs_A, sys.abs_guards
-    undecided = np.ones(ng, dtype=bool)
-    for k in range(4):
-        val, scale = (g0, tol0) if k == 0 else (sys.guards @ v, 1e-12 * (absG @ s) + 1e-300)
-        sig = undecided & (np.abs(val) > scale)
-        out[sig] = np.sign(val[sig])
-        undecided &= ~sig
-        if not undecided.any():
-            break
-        v, s = sys.A @ v, absA @ s
-    return out
+    return leading_sign(sys.guards, sys.abs_guards, sys.A, sys.abs_A, np.ascontiguousarray(z, dtype=float))
 
 
 def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,

@@ -1033,3 +1033,46 @@ def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover
         if math.isnan(out[j]) and first < 16:
             lo, hi = first / 16.0, (first + 1) / 16.0
             out[j] = _poly_root(c, lo, hi, 0, _secant(lo, hi, vals[first], vals[first + 1])) * width
+
+
+@njit(_f1(_f2, _f2, _f2, _f2, _f1), cache=True, nogil=True, error_model="numpy")
+def leading_sign(G, absG, A, absA, z):  # pragma: no cover - compiled
+    """Sign of every guard row of ``G`` just after the instant of state ``z``: of its first derivative
+    ``G A^k z`` (k < 4) that stands out of rounding (1e-12 of ``|G| |A|^k |z|``); 0 if none does."""
+    ng, Na = G.shape
+    out = np.zeros(ng)
+    undecided = np.ones(ng, np.bool_)
+    v = z.copy()
+    s = np.abs(z)
+    left = ng
+    for k in range(4):
+        if k > 0:
+            v = np.dot(A, v)
+            s = np.dot(absA, s)
+        for g in range(ng):
+            if not undecided[g]:
+                continue
+            val = 0.0
+            scale = 0.0
+            for j in range(Na):
+                val += G[g, j] * v[j]
+                scale += absG[g, j] * s[j]
+            if abs(val) > 1e-12 * scale + 1e-300:
+                out[g] = 1.0 if val > 0 else -1.0
+                undecided[g] = False
+                left -= 1
+        if left == 0:
+            break
+    return out
+
+
+@njit(_f3(_f2, types.int64), cache=True, nogil=True, error_model="numpy")
+def scaled_powers(A, count):  # pragma: no cover - compiled
+    """``A^k / k!`` for k < count, each from the previous one (the terms of ``expm(A)``'s series)."""
+    n = A.shape[0]
+    out = np.empty((count, n, n))
+    out[0] = np.eye(n)
+    for k in range(1, count):
+        np.dot(out[k - 1], A, out[k])
+        out[k] /= k
+    return out
