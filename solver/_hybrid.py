@@ -28,7 +28,7 @@ from ._crush import (
     NonlinearModel,
 )
 from ._engine import ExoPiece, Piece, exo_pieces, grid_size
-from ._kernels import doubling, first_roots, guard_scan, leading_sign, scaled_powers
+from ._kernels import doubling, first_roots, gershgorin, guard_scan, leading_sign, scaled_powers, taylor_apply
 from ._model import Element
 from ._simulate import (
     TAYLOR_RADIUS,
@@ -99,16 +99,7 @@ class System:
         if self._spectrum is None and self.lin is not None and self.lin.spectrum is not None:
             self._spectrum = self.lin.spectrum
         if self._spectrum is None:
-            # Gershgorin bounds on the acceleration block: |omega|^2 <= row sums of |M^-1 K|, decay rates
-            # <= row sums of |M^-1 C|; the pulse exosystem adds its own frequencies
-            n = self.n_bodies
-            acc = self.A[n:2 * n]
-            rows = np.abs(acc[:, :2 * n]).reshape(n, 2, n).sum(axis=2)  # (n, [stiffness, damping])
-            w2, cr = (float(v) for v in rows.max(axis=0)) if n else (0.0, 0.0)
-            ex = np.abs(self.A[2 * n:-1, 2 * n:-1])
-            wx = float(ex.max()) if ex.size else 0.0
-            w = max(math.sqrt(w2) + 0.5 * cr, wx)
-            self._spectrum = (max(w, cr), w)
+            self._spectrum = gershgorin(np.ascontiguousarray(self.A), self.n_bodies)
             if self.lin is not None:
                 self.lin.spectrum = self._spectrum
         return self._spectrum
@@ -174,7 +165,7 @@ class System:
             P = self.lin.powers(p + 3, w)
             ak = P.copy()
             ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
-            self.ak = ak
+            self.ak = np.ascontiguousarray(ak)
             self.ak_width = w
             self.gk = np.ascontiguousarray((self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1))
         return taylor_degree(self.rho * width)
@@ -193,8 +184,7 @@ class System:
     def state(self, z: Array, tau: float) -> Array:
         """``expm(A tau) @ z`` for ``0 <= tau <= hs`` from the series."""
         p = self.series(max(tau, self.hs))
-        Na = z.size
-        return np.asarray((self.taylor(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na) @ z)
+        return taylor_apply(self.ak, p, tau / self.ak_width, np.ascontiguousarray(z, dtype=float))
 
 
 @dataclass

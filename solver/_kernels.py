@@ -1076,3 +1076,41 @@ def scaled_powers(A, count):  # pragma: no cover - compiled
         np.dot(out[k - 1], A, out[k])
         out[k] /= k
     return out
+
+
+@njit(_f1(_f3, types.int64, types.float64, _f1), cache=True, nogil=True, error_model="numpy")
+def taylor_apply(ak, p, r, z):  # pragma: no cover - compiled
+    """``sum_k r^k ak[k] z`` for k = 0..p, by Horner's rule in ``r``."""
+    Na = z.shape[0]
+    out = np.dot(ak[p], z)
+    for k in range(p - 1, -1, -1):
+        term = np.dot(ak[k], z)
+        for i in range(Na):
+            out[i] = out[i] * r + term[i]
+    return out
+
+
+@njit(types.UniTuple(types.float64, 2)(_f2, types.int64), cache=True, nogil=True, error_model="numpy")
+def gershgorin(A, n):  # pragma: no cover - compiled
+    """(bound on the spectral radius, on the largest frequency) of ``A`` on ``[x, v, w, 1]`` with ``n`` bodies.
+
+    Gershgorin on the acceleration block: ``|omega|^2`` is at most a row sum of ``|M^-1 K|`` and a decay
+    rate at most one of ``|M^-1 C|``; the pulse exosystem adds its own frequencies.
+    """
+    Na = A.shape[0]
+    w2 = 0.0
+    cr = 0.0
+    for i in range(n, 2 * n):
+        sk = 0.0
+        sc = 0.0
+        for j in range(n):
+            sk += abs(A[i, j])
+            sc += abs(A[i, n + j])
+        w2 = max(w2, sk)
+        cr = max(cr, sc)
+    wx = 0.0
+    for i in range(2 * n, Na - 1):
+        for j in range(2 * n, Na - 1):
+            wx = max(wx, abs(A[i, j]))
+    w = max(math.sqrt(w2) + 0.5 * cr, wx)
+    return max(w, cr), w
