@@ -28,7 +28,16 @@ from ._crush import (
     NonlinearModel,
 )
 from ._engine import ExoPiece, Piece, exo_pieces, grid_size
-from ._kernels import doubling, first_roots, gershgorin, guard_scan, leading_sign, scaled_powers, taylor_apply
+from ._kernels import (
+    doubling,
+    first_roots,
+    gershgorin,
+    guard_scan,
+    leading_sign,
+    scaled_powers,
+    series_terms,
+    taylor_apply,
+)
 from ._model import Element
 from ._simulate import (
     TAYLOR_RADIUS,
@@ -162,12 +171,9 @@ class System:
             p = taylor_degree(self.rho * w)
             assert self.lin is not None
             # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
-            P = self.lin.powers(p + 3, w)
-            ak = P.copy()
-            ak[1:, :, -1] = (P[:-1] @ (self.A[:, -1] * w)) / np.arange(1.0, p + 3)[:, None]
-            self.ak = np.ascontiguousarray(ak)
+            self.ak, self.gk = series_terms(self.lin.powers(p + 3, w), np.ascontiguousarray(self.A[:, -1] * w),
+                                            self.guards)
             self.ak_width = w
-            self.gk = np.ascontiguousarray((self.ak.transpose(0, 2, 1) @ self.guards.T).transpose(0, 2, 1))
         return taylor_degree(self.rho * width)
 
     def taylor(self, tau: float, p: int) -> Array:
@@ -230,7 +236,7 @@ class LinearPart:
         if self.P.shape[0] < count or self.P_width != width:
             self.P = scaled_powers(np.ascontiguousarray(self.A * width), count)
             self.P_width = width
-        return self.P[:count]
+        return self.P if self.P.shape[0] == count else np.ascontiguousarray(self.P[:count])
 
 
 def _linear_part(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> LinearPart:
@@ -871,11 +877,11 @@ def _minimum(res: HybridResult, i: int) -> Extremum:
         sys = ph.system
         assert ph.z_start is not None and ph.z_end is not None and ph.grid_z is not None and sys is not None
         assert ph.grid_t is not None
-        Z = np.column_stack([ph.z_start, ph.grid_z, ph.z_end])
         ts = np.concatenate([[ph.start], ph.grid_t, [ph.end]])
-        v = Z[n + i]
+        v = np.concatenate([[ph.z_start[n + i]], ph.grid_z[n + i], [ph.z_end[n + i]]])
         for k in np.nonzero((v[:-1] < 0) & (v[1:] >= 0) & (np.diff(ts) > 0))[0]:
-            z0, lo, hi = Z[:, k], 0.0, float(ts[k + 1] - ts[k])
+            z0 = ph.z_start if k == 0 else ph.grid_z[:, k - 1]
+            lo, hi = 0.0, float(ts[k + 1] - ts[k])
             tau = hi * v[k] / (v[k] - v[k + 1])
             for _ in range(60):
                 z = sys.state(z0, tau)

@@ -1114,3 +1114,23 @@ def gershgorin(A, n):  # pragma: no cover - compiled
             wx = max(wx, abs(A[i, j]))
     w = max(math.sqrt(w2) + 0.5 * cr, wx)
     return max(w, cr), w
+
+
+@njit(types.Tuple((_f3, _f3))(_f3, _f1, _f2), cache=True, nogil=True, error_model="numpy")
+def series_terms(P, f, G):  # pragma: no cover - compiled
+    """Taylor terms ``(A w)^k / k!`` of ``A = [[L, f / w], [0, 0]]`` from those of ``L w`` (``P``), and ``G``
+    times them.
+
+    The affine column of term k is ``P[k - 1] f / k``; ``f`` is the constant column times ``w``.
+    """
+    count, Na, _ = P.shape
+    ng = G.shape[0]
+    ak = P.copy()
+    for k in range(1, count):
+        col = np.dot(P[k - 1], f)
+        for i in range(Na):
+            ak[k, i, Na - 1] = col[i] / k
+    gk = np.empty((count, ng, Na))
+    for k in range(count):
+        np.dot(G, ak[k], gk[k])
+    return ak, gk
