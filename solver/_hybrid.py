@@ -33,6 +33,7 @@ from ._kernels import (
     first_roots,
     gershgorin,
     guard_scan,
+    guard_tables,
     leading_sign,
     scaled_powers,
     series_terms,
@@ -134,21 +135,21 @@ class System:
         return sp
 
     @functools.cached_property
+    def _tables(self) -> tuple[Array, Array, Array]:
+        return guard_tables(np.ascontiguousarray(self.A), np.ascontiguousarray(self.guards))
+
+    @property
     def abs_A(self) -> Array:
-        return np.abs(self.A)
+        return self._tables[0]
 
-    @functools.cached_property
+    @property
     def abs_guards(self) -> Array:
-        return np.abs(self.guards)
+        return self._tables[1]
 
-    @functools.cached_property
-    def guards_A(self) -> Array:
-        return self.guards @ self.A
-
-    @functools.cached_property
+    @property
     def guards_both(self) -> Array:
         """Guards and their rates as columns, shape (Na, 2 n_guards)."""
-        return np.ascontiguousarray(np.vstack([self.guards, self.guards_A]).T)
+        return self._tables[2]
 
     @property
     def rho(self) -> float:

@@ -1134,3 +1134,16 @@ def series_terms(P, f, G):  # pragma: no cover - compiled
     for k in range(count):
         np.dot(G, ak[k], gk[k])
     return ak, gk
+
+
+@njit(types.UniTuple(_f2, 3)(_f2, _f2), cache=True, nogil=True, error_model="numpy")
+def guard_tables(A, G):  # pragma: no cover - compiled
+    """``|A|``, ``|G|`` and the guards with their rates as columns, ``[G; G A]^T`` (C order)."""
+    ng = G.shape[0]
+    GA = np.dot(G, A)
+    both = np.empty((A.shape[0], 2 * ng))
+    for g in range(ng):
+        for j in range(A.shape[0]):
+            both[j, g] = G[g, j]
+            both[j, ng + g] = GA[g, j]
+    return np.abs(A), np.abs(G), both
