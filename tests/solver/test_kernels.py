@@ -2,13 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import mpmath
 import numpy as np
 import pytest
 
 from solver import paper_model
 from solver._engine import build_pieces
-from solver._kernels import balance, exo_exp, expm
+from solver._kernels import (
+    balance,
+    exo_exp,
+    expm,
+    first_roots,
+    leading_sign,
+    scaled_powers,
+    series_terms,
+    taylor_apply,
+)
 
 
 def _mp_expm(A: np.ndarray) -> np.ndarray:
@@ -65,3 +76,62 @@ def test_exosystem_exponential_in_closed_form():
         ref = _mp_expm(S * tau)
         assert np.max(np.abs(exo_exp(S, tau) - ref)) <= 4e-16
     assert exo_exp(S, 0.25)[3, 2] == 0.25 and exo_exp(S, 0.25)[2, 2] == 1.0  # a ramp's states stay exact
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_taylor_terms_sum_to_the_40_digit_exponential(seed):
+    # the event solver's propagators: the terms (A w)^k / k! (each from the previous one), with an affine
+    # column, summed by Horner's rule at r = tau / w, against expm(A tau) z in 40 digits
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 9))
+    L = np.zeros((n + 1, n + 1))
+    L[:n, :n] = rng.standard_normal((n, n))
+    L[:n, :n] *= 1.8 / np.max(np.abs(np.linalg.eigvals(L[:n, :n])))  # rho(L w) = 1.8 < TAYLOR_RADIUS
+    f = np.append(rng.standard_normal(n), 0.0)
+    A = L.copy()
+    A[:, -1] = f
+    G = rng.standard_normal((3, n + 1))
+    ak, gk = series_terms(scaled_powers(L, 40), f, G)
+    z = np.append(rng.standard_normal(n), 1.0)
+    for r in (0.0, 0.37, 1.0):
+        ref = _mp_expm(A * r) @ z
+        got = taylor_apply(ak, 39, r, z)
+        assert np.max(np.abs(got - ref)) <= 1e-14 * np.max(np.abs(ref))
+        gz = sum(r**k * gk[k] for k in range(40)) @ z
+        assert np.max(np.abs(gz - G @ ref)) <= 1e-13 * np.max(np.abs(G @ ref))
+
+
+def _roots_of(coefs: list[float], width: float = 2.0) -> float:
+    """First guard root from first_roots for the polynomial sum coefs[k] sigma^k (one state, z = [1])."""
+    p = len(coefs) - 1
+    gk = np.array(coefs, dtype=float).reshape(p + 1, 1, 1)
+    spow = np.ascontiguousarray((np.arange(17) / 16.0)[:, None] ** np.arange(p + 1.0)[None, :])
+    out = np.empty(1)
+    first_roots(gk, np.ones(1), 1.0, p, np.zeros(1, dtype=np.int64), np.zeros(1), width, spow, out)
+    return float(out[0])
+
+
+def test_first_roots_against_numpy_roots():
+    # -(s - 0.3)(s - 0.71): negative at 0, positive from 0.3 (a sign change at a sample bracket)
+    c = (-np.poly1d([1.0, -0.3]) * np.poly1d([1.0, -0.71])).coeffs[::-1].tolist()
+    assert _roots_of(c) == pytest.approx(2.0 * 0.3, abs=1e-13)
+    # a bump above zero between two samples, 1/16 = 0.0625 apart: -(s - 0.40)(s - 0.42), no sample positive
+    c = (-np.poly1d([1.0, -0.40]) * np.poly1d([1.0, -0.42])).coeffs[::-1].tolist()
+    assert _roots_of(c) == pytest.approx(2.0 * 0.40, abs=1e-13)
+    # never positive on [0, 1]: -(s - 1.5)^2 - 1e-3
+    c = (-(np.poly1d([1.0, -1.5]) ** 2) - 1e-3).coeffs[::-1].tolist()
+    assert math.isnan(_roots_of(c))
+    # a degree-8 guard whose first crossing numpy finds among its real roots
+    rng = np.random.default_rng(5)
+    roots = np.sort(rng.uniform(0.05, 1.4, 8))
+    poly = -np.poly1d(roots, r=True) if len(roots) % 2 == 0 else np.poly1d(roots, r=True)
+    ref = min(r for r in np.roots(poly.coeffs).real if 0 < r <= 1 and np.polyval(np.polyder(poly), r) > 0)
+    assert _roots_of(poly.coeffs[::-1].tolist(), width=1.0) == pytest.approx(ref, abs=1e-12)
+
+
+def test_leading_sign_looks_past_vanishing_derivatives():
+    # x' = v, v' = 1 from rest at the origin: the guard x is zero with a zero rate; its second derivative is +
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    G = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 1.0, -1e-3]])
+    out = leading_sign(G, np.abs(G), A, np.abs(A), np.array([0.0, 0.0, 1.0]))
+    assert out.tolist() == [1.0, -1.0, 0.0, -1.0]
