@@ -32,6 +32,7 @@ from ._kernels import (
     doubling,
     first_roots,
     gershgorin,
+    guard_matrix,
     guard_scan,
     guard_tables,
     leading_sign,
@@ -332,14 +333,8 @@ def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece,
                          (j, "separate", -1.0, 0.0, e.permanent_set(dm), 0.0)]
             else:
                 spec.append((j, "close", 1.0, 0.0, -e.permanent_set(dm), 0.0))
-    G = np.zeros((len(spec), Na))
-    if spec:
-        js = [g[0] for g in spec]
-        coef = np.array([g[2:] for g in spec])
-        G[:, :n] = coef[:, :1] * D[js]
-        G[:, n:2 * n] = coef[:, 1:2] * D[js]
-        G[:, one] = coef[:, 2]
-        G += coef[:, 3:4] * force[js]
+    G = guard_matrix(np.array([g[0] for g in spec], dtype=np.int64),
+                     np.array([g[2:] for g in spec], dtype=float).reshape(len(spec), 4), D, force)
     return System(A, force, G, [(g[0], g[1]) for g in spec], loads, D, tuple(locked), n_bodies=n, lin=lin)
 
 

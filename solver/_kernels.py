@@ -1147,3 +1147,24 @@ def guard_tables(A, G):  # pragma: no cover - compiled
             both[j, g] = G[g, j]
             both[j, ng + g] = GA[g, j]
     return np.abs(A), np.abs(G), both
+
+
+@njit(_f2(types.int64[::1], _f2, _f2, _f2), cache=True, nogil=True, error_model="numpy")
+def guard_matrix(js, coef, D, force):  # pragma: no cover - compiled
+    """Guard rows ``p d + r d' + s 1 + f F`` on ``[x, v, w, 1]``: row i of element ``js[i]`` with
+    ``coef[i] = (p, r, s, f)``, deformations ``D`` (elements by bodies) and element force rows ``force``."""
+    ng = js.shape[0]
+    m, Na = force.shape
+    n = D.shape[1]
+    G = np.zeros((ng, Na))
+    for i in range(ng):
+        j = js[i]
+        for b in range(n):
+            G[i, b] = coef[i, 0] * D[j, b]
+            G[i, n + b] = coef[i, 1] * D[j, b]
+        G[i, Na - 1] = coef[i, 2]
+        f = coef[i, 3]
+        if f != 0.0:
+            for a in range(Na):
+                G[i, a] += f * force[j, a]
+    return G
