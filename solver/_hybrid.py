@@ -36,6 +36,7 @@ from ._kernels import (
     guard_scan,
     guard_tables,
     leading_sign,
+    linear_system,
     scaled_powers,
     series_terms,
     taylor_apply,
@@ -244,33 +245,22 @@ class LinearPart:
 def _linear_part(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> LinearPart:
     n, m = len(model.bodies), len(model.elements)
     q = ex.S.shape[0]
-    Na = 2 * n + q + 1
     D = model.D
-    bc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[1:] for j, e in enumerate(model.elements)]
-                  ).reshape(m, 2)
+    bc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[1:] for j, e in enumerate(model.elements)],
+                  dtype=float).reshape(m, 2)
     locked = tuple(j for j, md in enumerate(cfg.modes) if md == LOCKED)
-    force = np.zeros((m, Na))
-    force[:, :n] = bc[:, :1] * D
-    force[:, n:2 * n] = bc[:, 1:] * D
-    Fz = -D.T @ force
-    if q:
-        for li, ld in enumerate(model.loads):
-            Fz[model.body_names.index(ld.body), 2 * n:2 * n + q] += ex.G[li]
+    names = model.body_names
+    load_body = np.array([names.index(ld.body) for ld in model.loads], dtype=np.int64)
+    exG = np.ascontiguousarray(ex.G, dtype=float).reshape(len(model.loads), q)
     minv = 1.0 / model.masses
+    A, force, Fz = linear_system(bc, D, minv, load_body, exG, np.ascontiguousarray(ex.S, dtype=float).reshape(q, q))
     lam_map = None
     if locked:
         Gc = D[list(locked)]
         lam_map = np.linalg.pinv(Gc @ (minv[:, None] * Gc.T)) @ (Gc * minv[None, :])
         lam = lam_map @ Fz
-        acc = minv[:, None] * (Fz - Gc.T @ lam)
+        A[n:2 * n] = minv[:, None] * (Fz - Gc.T @ lam)
         force[list(locked)] = lam
-    else:
-        acc = minv[:, None] * Fz
-    A = np.zeros((Na, Na))
-    A[:n, n:2 * n] = np.eye(n)
-    A[n:2 * n] = acc
-    if q:
-        A[2 * n:2 * n + q, 2 * n:2 * n + q] = ex.S
     return LinearPart(A, force, lam_map, locked)
 
 

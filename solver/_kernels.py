@@ -1168,3 +1168,41 @@ def guard_matrix(js, coef, D, force):  # pragma: no cover - compiled
             for a in range(Na):
                 G[i, a] += f * force[j, a]
     return G
+
+
+@njit(types.UniTuple(_f2, 3)(_f2, _f2, _f1, types.int64[::1], _f2, _f2), cache=True, nogil=True,
+      error_model="numpy")
+def linear_system(bc, D, minv, load_body, exG, S):  # pragma: no cover - compiled
+    """State matrix on ``[x, v, w, 1]`` (affine column zero), element force rows and body forces ``Fz``.
+
+    Element j's force is ``bc[j, 0] d_j + bc[j, 1] d_j'`` with ``d = D x``; load l acts on body
+    ``load_body[l]`` as ``exG[l] w``, the exosystem follows ``w' = S w``. The accelerations are
+    ``minv Fz`` (no element locked; with locked ones the caller projects them).
+    """
+    m, n = D.shape
+    q = S.shape[0]
+    Na = 2 * n + q + 1
+    force = np.zeros((m, Na))
+    for j in range(m):
+        for b in range(n):
+            force[j, b] = bc[j, 0] * D[j, b]
+            force[j, n + b] = bc[j, 1] * D[j, b]
+    Fz = np.zeros((n, Na))
+    for b in range(n):
+        for a in range(Na):
+            acc = 0.0
+            for j in range(m):
+                acc -= D[j, b] * force[j, a]
+            Fz[b, a] = acc
+    for ld in range(load_body.shape[0]):
+        for r in range(q):
+            Fz[load_body[ld], 2 * n + r] += exG[ld, r]
+    A = np.zeros((Na, Na))
+    for b in range(n):
+        A[b, n + b] = 1.0
+        for a in range(Na):
+            A[n + b, a] = minv[b] * Fz[b, a]
+    for i in range(q):
+        for r in range(q):
+            A[2 * n + i, 2 * n + r] = S[i, r]
+    return A, force, Fz
