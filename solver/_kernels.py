@@ -35,16 +35,17 @@ def _rexp(x):  # pragma: no cover - compiled
 
 
 @njit(types.float64(types.int64, types.complex128[::1], types.complex128[::1], types.complex128[::1],
-                    types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
-                    types.float64, types.float64, types.float64, types.float64[::1]),
+                    types.complex128[::1], types.float64, types.float64, types.float64, types.float64, types.float64,
+                    types.float64, types.float64, types.float64, types.float64, types.float64[::1]),
       cache=True, nogil=True, error_model="numpy")
-def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
+def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
     """Safeguarded Newton on a bracket's derivative; ``vals`` gets (local time, value).
 
     ``cd`` and ``cv`` are the derivative's and the value's coefficients at the bracket's start, so that
     ``d(tau) = Re(sum cd e^{mu tau}) + d0 + d1 (tl + tau)``; ``sgn d`` is ``gl`` > 0 at the start and
     ``gr`` <= 0 at ``width``, with slopes ``hl`` and ``hr``. The first guess is the root of the cubic
-    that matches those four numbers.
+    that matches those four numbers. ``ek`` is scratch for the exponentials: after the first iterate
+    each is updated by the exponential of the small Newton step.
     """
     u = gl / (gl - gr)
     a, b = width * hl, width * hr
@@ -66,14 +67,22 @@ def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pra
     # tol**2 / width, and the value follows from its Taylor series at the last point (error ~ tol**3)
     tol = 1e-6 * width
     v = 0.0
+    at = math.nan
     for _it in range(60):
         g = 0.0
         dg = 0.0
         v = 0.0
         v1 = 0.0
         v2 = 0.0
+        step_from = tau - at
+        small = True
         for k in range(K):
-            e = np.exp(mu[k] * tau)
+            small = small and abs(mu[k].real * step_from) + abs(mu[k].imag * step_from) < 0.00390625
+        for k in range(K):
+            ek[k] = ek[k] * _exp(mu[k] * step_from) if small else np.exp(mu[k] * tau)
+        at = tau
+        for k in range(K):
+            e = ek[k]
             ce = cd[k] * e
             g += ce.real
             dg += (ce * mu[k]).real
@@ -99,7 +108,7 @@ def _newton(K, mu, cd, cv, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pra
         if hi - lo <= tol:
             v = 0.0
             for k in range(K):
-                v += (cv[k] * np.exp(mu[k] * new)).real
+                v += (cv[k] * ek[k] * np.exp(mu[k] * (new - tau))).real
             tau = new
             break
         tau = new
@@ -192,28 +201,18 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
     return nseg
 
 
-@njit(types.float64(types.complex128[:, ::1], types.float64[:, ::1], types.int64[::1], types.int64, types.int64,
-                    types.int64), cache=True, nogil=True, error_model="numpy")
-def _value(hc, E, im, K, c, i):  # pragma: no cover - compiled
-    """``Re(sum_k hc[c, k] e_k)`` at grid sample ``i`` (E holds real parts, then imaginary parts at rows ``im``)."""
-    v = 0.0
-    for k in range(K):
-        v += hc[c, k].real * E[k, i]
-        if im[k] >= 0:
-            v -= hc[c, k].imag * E[im[k], i]
-    return v
-
-
 @njit(types.complex128(types.float64[:, ::1], types.int64[::1], types.int64, types.int64),
-      cache=True, nogil=True, error_model="numpy")
-def _sample(E, im, k, i):  # pragma: no cover - compiled
+      cache=True, nogil=True, error_model="numpy",
+      inline="always")
+def _sample(ET, im, k, i):  # pragma: no cover - compiled
     """``e_k`` at grid sample ``i``."""
-    return complex(E[k, i], E[im[k], i] if im[k] >= 0 else 0.0)
+    return complex(ET[i, k], ET[i, im[k]] if im[k] >= 0 else 0.0)
 
 
 @njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
                   types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
-                  types.float64, types.float64), cache=True, nogil=True, error_model="numpy")
+                  types.float64, types.float64), cache=True, nogil=True, error_model="numpy",
+      inline="always")
 def _bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pragma: no cover - compiled
     """Append a bracket; returns the new count."""
     br_i[nb, 0], br_i[nb, 1], br_i[nb, 2] = i, c, g
@@ -223,7 +222,8 @@ def _bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pragma
 
 
 @njit(types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64),
-      cache=True, nogil=True, error_model="numpy")
+      cache=True, nogil=True, error_model="numpy",
+      inline="always")
 def _cubic_turn(a, b, da, db):  # pragma: no cover - compiled
     """Turning point u in (0, 1) and value of the cubic with p(0) = a, p(1) = b, p'(0) = da, p'(1) = db.
 
@@ -242,6 +242,61 @@ def _cubic_turn(a, b, da, db):  # pragma: no cover - compiled
     return u, a + u * (da + u * (c2 + u * c3))
 
 
+@njit(types.void(types.float64[::1], types.float64[::1], types.uint8[::1], types.int64), cache=True, nogil=True,
+      error_model="numpy", inline="always")
+def _flags(y, yp, flags, M):  # pragma: no cover - compiled
+    """``flags[i]``, 0 < i < M, for the step from sample i - 1 to i: bit 0 if y changes sign (``y <= 0``),
+    bit 1 if it does not but its slope ``yp`` points towards zero at i - 1 and away from it at i (y may
+    dip across zero and back)."""
+    for i in range(1, M):
+        na = y[i - 1] <= 0
+        ch = na != (y[i] <= 0)
+        side = -1.0 if na else 1.0
+        dp = (not ch) & (side * yp[i - 1] < 0) & (side * yp[i] > 0)
+        flags[i] = np.uint8(ch) | (np.uint8(dp) << np.uint8(1))
+
+
+@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64,
+                  types.complex128[::1], types.complex128[:, ::1], types.float64[:, ::1], types.int64[::1],
+                  types.int64, types.int64, types.float64[::1], types.float64[::1], types.float64[::1],
+                  types.float64[::1], types.float64, types.float64, types.float64, types.float64, types.float64,
+                  types.boolean[:, ::1]), cache=True, nogil=True, error_model="numpy", inline="always")
+def _dip(br_i, br_f, nb, i, c, hm, hc, ET, im, K, nch, times, v, y, yp, vc, vl, d0, d1, envd,
+         want):  # pragma: no cover - compiled
+    """Brackets of a derivative that dips across zero and back inside step (i, i + 1); returns the new count.
+
+    The step's samples have the same sign and its slope points towards zero at i and away from it at
+    i + 1 (``_flags``); the cubic through the four numbers locates the dip; if it comes within 1 % of the
+    envelope ``envd`` of zero the derivative is evaluated there exactly, and where it has crossed the
+    step is split in two.
+    """
+    ya, yb = y[i], y[i + 1]
+    ypa, ypb = yp[i], yp[i + 1]
+    w = times[i + 1] - times[i]
+    side = 1.0 if ya > 0 else -1.0
+    u, pmin = _cubic_turn(ya, yb, w * ypa, w * ypb)
+    if side * pmin >= 0.01 * envd:
+        return nb
+    tm = times[i] + u * w
+    gm = d0 + d1 * tm
+    gpm = d1
+    vm = vc + vl * tm
+    for k in range(K):
+        e = _sample(ET, im, k, i) * np.exp(hm[k] * (u * w))
+        z = hc[nch + c, k] * e
+        gm += z.real
+        gpm += (z * hm[k]).real
+        vm += (hc[c, k] * e).real
+    if (gm <= 0) == (ya <= 0):
+        return nb
+    g = 0 if ya > 0 else 1
+    if want[c, g]:
+        nb = _bracket(br_i, br_f, nb, i, c, g, 0.0, u * w, ya, gm, ypa, gpm, v[i], vm)
+    if want[c, 1 - g]:
+        nb = _bracket(br_i, br_f, nb, i, c, 1 - g, u * w, (1 - u) * w, gm, yb, gpm, ypb, vm, v[i + 1])
+    return nb
+
+
 @njit(types.void(_c2, _c3, _f2, _f2, _f1, _f1, _b2, types.boolean, _f1, types.int64, _f1, types.float64,
                  types.float64, types.float64, types.float64, _f3, _f3, _b1),
       cache=True, nogil=True, error_model="numpy")
@@ -255,13 +310,15 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     kept, its coefficient doubled. In a ``free`` piece (no load) the search ends where the envelope of
     every channel, sampled at ``length * horizon``, stays below what is already found.
 
-    The derivative is sampled on piecewise-uniform segments (``_segments``), preceded by 0, the points
-    ``first`` (fractions 2**-k of the first step) and ``uniform`` equal steps of it, up to its end: a
-    channel that starts at rest can turn twice within its first step, at a time scale set by the load and
-    the initial state rather than by any mode, and so can one whose piece is a single step. The piece's
-    ends and the samples beside every sign change count as candidates; a bracket whose bound (best end
-    sample plus width times the larger end slope) can beat the channel's best by more than rounding is
-    refined by safeguarded Newton. ``bv`` holds
+    The value, the derivative and its slope are sampled (one matrix product) at 0, at the points
+    ``first`` (fractions 2**-k of the first step), at ``uniform`` equal steps of the first step, and on
+    along piecewise-uniform segments (``_segments``): a channel that starts at rest can turn twice within
+    its first step, at a time scale set by the load and the initial state rather than by any mode, and so
+    can one whose piece is a single step. Brackets are the steps where the derivative changes sign, and
+    those where it dips across zero and back (``_flags``, ``_dip``). The piece's ends and the samples
+    beside every bracket count as candidates; a bracket whose bound (best end sample plus width times
+    the larger end slope) can beat the channel's best by more than rounding is refined by safeguarded
+    Newton. ``bv`` holds
     ``sign * value`` (sign 0 is the maximum, 1 the minimum) at ``bt``, the piece's absolute time
     ``start + t``. Scenarios already ``bad`` are left alone; those needing more than ``max_search``
     steps become ``bad``.
@@ -283,17 +340,19 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     cdv = np.empty(Kmax, np.complex128)
     cvv = np.empty(Kmax, np.complex128)
     vals = np.empty(2)
-    im = np.empty(Kmax, np.int64)  # the row of E holding each exponential's imaginary part; -1 for a real one
+    im = np.empty(Kmax, np.int64)  # the column of ET holding each exponential's imaginary part; -1 for a real one
     # per-scenario work arrays, allocated once and grown to the longest grid met (not to max_search)
     mcap = F + 512
     br_i = np.empty((2 * nch * mcap, 3), np.int64)  # brackets: left grid sample, channel, sign (0 max, 1 min)
     # and its offset from that sample, width, derivative, slope and value at both ends, best end value
     br_f = np.empty((2 * nch * mcap, 9))
-    cand = np.empty(mcap, np.int64)  # steps holding a sign change or a dip
-    e_buf = np.empty(2 * Kmax * mcap)
+    flags = np.empty(8 * (mcap // 8 + 2), np.uint8)  # per sample (_flags), read eight at a time
+    fw = flags.view(np.uint64)
+    e_buf = np.empty((2 * Kmax + 2) * mcap)
     t_buf = np.empty(mcap)
-    c_buf = np.empty(4 * nch * Kmax)
-    y_buf = np.empty(2 * nch * mcap)
+    c_buf = np.empty(3 * nch * (2 * Kmax + 2))
+    ek = np.empty(Kmax, np.complex128)
+    y_buf = np.empty(3 * nch * mcap)
     for s in range(S):
         if bad[s]:
             continue
@@ -348,17 +407,19 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
         if total > max_search:
             bad[s] = True
             continue
-        M = F + int(total) + 1
+        # the first step's points, then the segments' after their first step: one run of positive steps
+        M = F + int(total) - 1
         if M > mcap:
             mcap = 2 * M
             br_i = np.empty((2 * nch * mcap, 3), np.int64)
             br_f = np.empty((2 * nch * mcap, 9))
-            cand = np.empty(mcap, np.int64)
-            e_buf = np.empty(2 * Kmax * mcap)
+            flags = np.empty(8 * (mcap // 8 + 2), np.uint8)
+            fw = flags.view(np.uint64)
+            e_buf = np.empty((2 * Kmax + 2) * mcap)
             t_buf = np.empty(mcap)
-            y_buf = np.empty(2 * nch * mcap)
-        d_first = seg_d[0] if nseg > 0 else 0.0
-        # a real exponent's imaginary row would be zeros: only complex ones get one (the products below
+            y_buf = np.empty(3 * nch * mcap)
+        d_first = seg_d[0]
+        # a real exponent's imaginary column would be zeros: only complex ones get one (the products below
         # are then real ones, with the same rounding as complex products with zero imaginary parts)
         Ke = K
         for k in range(K):
@@ -367,161 +428,124 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 Ke += 1
             else:
                 im[k] = -1
-        E = e_buf[:Ke * M].reshape((Ke, M))  # real parts of the exponentials, then imaginary parts
+        # sample by sample: real parts of the exponentials, imaginary parts, then 1 and t (which carry the
+        # polynomial part through the same product)
+        Kc = Ke + 2
+        ET = e_buf[:M * Kc].reshape((M, Kc))
         times = t_buf[:M]
         # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products);
-        # then back to 0 once (a step of negative width, never a bracket) and along the segments
+        # then along the segments
         times[0] = 0.0
         for i in range(1, n_oct + 1):
             times[i] = d_first * first[i - 1]
         for i in range(n_oct + 1, F):
             times[i] = d_first * ((i - n_oct) / uniform)
-        times[F] = 0.0
-        m = F
-        t = 0.0
+        m = F - 1
+        t = d_first
         for j in range(nseg):
             ds = seg_d[j]
-            for _i in range(int(seg_n[j])):
+            for _i in range(int(seg_n[j]) - (1 if j == 0 else 0)):
                 m += 1
                 t += ds
                 times[m] = t
+        for i in range(M):
+            ET[i, Ke] = 1.0
+            ET[i, Ke + 1] = times[i]
         for k in range(K):
             z = hm[k]
-            row = E[k]
-            row[0] = 1.0
-            row[F] = 1.0
+            ET[0, k] = 1.0
             if im[k] < 0:
                 x = z.real
                 for i in range(1, n_oct + 1):
-                    row[i] = _rexp(x * times[i])
+                    ET[i, k] = _rexp(x * times[i])
                 r = _rexp(x * (d_first / uniform))
                 c = 1.0
                 for i in range(n_oct + 1, F):
                     c = c * r
-                    row[i] = c
-                m = F
+                    ET[i, k] = c
+                m = F - 1
                 c = 1.0
                 for j in range(nseg):
                     r = math.exp(x * seg_d[j])
                     for _i in range(int(seg_n[j])):
-                        m += 1
                         c = c * r
-                        row[m] = c
+                        if j > 0 or _i > 0:
+                            ET[m, k] = c
+                        m += 1
                 continue
-            irow = E[im[k]]
-            irow[0] = 0.0
-            irow[F] = 0.0
+            ki = im[k]
+            ET[0, ki] = 0.0
             for i in range(1, n_oct + 1):
                 e = _exp(z * times[i])
-                row[i] = e.real
-                irow[i] = e.imag
+                ET[i, k] = e.real
+                ET[i, ki] = e.imag
             rz = _exp(z * (d_first / uniform))
             cz = 1.0 + 0j
             for i in range(n_oct + 1, F):
                 cz = cz * rz
-                row[i] = cz.real
-                irow[i] = cz.imag
-            m = F
+                ET[i, k] = cz.real
+                ET[i, ki] = cz.imag
+            m = F - 1
             cz = 1.0 + 0j
             for j in range(nseg):
                 rz = np.exp(z * seg_d[j])
                 for _i in range(int(seg_n[j])):
-                    m += 1
                     cz = cz * rz
-                    row[m] = cz.real
-                    irow[m] = cz.imag
-        last = M - 1
-        # the piece's ends
-        for c in range(nch):
-            vf = cst[s, c]
-            vl = cst[s, c] + lin[s, c] * times[last]
+                    if j > 0 or _i > 0:
+                        ET[m, k] = cz.real
+                        ET[m, ki] = cz.imag
+                    m += 1
+        # each channel's value, its derivative and the derivative's slope on the grid (one matrix product)
+        C = c_buf[:3 * nch * Kc].reshape((3 * nch, Kc))
+        for r in range(3 * nch):
             for k in range(K):
-                vf += hc[c, k].real
-                vl += hc[c, k].real * E[k, last]
+                z = hc[r, k] if r < 2 * nch else hc[r - nch, k] * hm[k]
+                C[r, k] = z.real
                 if im[k] >= 0:
-                    vl -= hc[c, k].imag * E[im[k], last]
+                    C[r, im[k]] = -z.imag
+            C[r, Ke] = cst[s, r] if r < 2 * nch else lin[s, r - nch]
+            C[r, Ke + 1] = lin[s, r] if r < 2 * nch else 0.0
+        Y = y_buf[:3 * nch * M].reshape((3 * nch, M))
+        np.dot(C, ET.T, Y)
+        mw = (M + 7) // 8
+        for i in range(M, 8 * mw):
+            flags[i] = 0
+        nb = 0
+        for c in range(nch):
+            v = Y[c]
+            y = Y[nch + c]
+            yp = Y[2 * nch + c]
+            # the piece's ends
             for g in range(2):
                 sgn = 1.0 if g == 0 else -1.0
-                if sgn * vl > sgn * vf:
-                    vb, tb = sgn * vl, t0 + times[last]
+                if sgn * v[M - 1] > sgn * v[0]:
+                    vb, tb = sgn * v[M - 1], t0 + times[M - 1]
                 else:
-                    vb, tb = sgn * vf, t0
+                    vb, tb = sgn * v[0], t0
                 if vb > bv[g, s, c]:
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
-        # the derivative and its slope on the grid (one matrix product)
-        C = c_buf[:2 * nch * Ke].reshape((2 * nch, Ke))
-        for c in range(nch):
-            for k in range(K):
-                z = hc[nch + c, k]
-                C[c, k] = z.real
-                if im[k] >= 0:
-                    C[c, im[k]] = -z.imag
-                z = z * hm[k]
-                C[nch + c, k] = z.real
-                if im[k] >= 0:
-                    C[nch + c, im[k]] = -z.imag
-        Y = y_buf[:2 * nch * M].reshape((2 * nch, M))
-        np.dot(C, E, Y)
-        # brackets: sign changes of the derivative over a positive width, and dips of it across zero
-        # inside one step (a plateau of the value: two turns between samples), split at the dip
-        nb = 0
-        for c in range(nch):
-            d0, d1 = cst[s, nch + c], lin[s, nch + c]
-            y = Y[c]
-            yp = Y[nch + c]
-            for i in range(M):
-                y[i] += d0 + d1 * times[i]
-                yp[i] += d1
-            envd = abs(d0) + abs(d1) * L
+            envd = abs(cst[s, nch + c]) + abs(lin[s, nch + c]) * L
             for k in range(K):
                 envd += abs(hc[nch + c, k])
-            # candidates first, in a tight loop (the slope's signs are random: no branch on them)
-            nc = 0
-            for i in range(1, M):
-                ya, yb = y[i - 1], y[i]
-                na = ya <= 0
-                side = -1.0 if na else 1.0
-                pos = times[i] > times[i - 1]
-                change = (na != (yb <= 0)) & pos
-                dip = (~change) & pos & (side * yp[i - 1] < 0) & (side * yp[i] > 0)
-                cand[nc] = i
-                nc += change | dip
-            for j in range(nc):
-                i = cand[j]
-                w = times[i] - times[i - 1]
-                ya, yb = y[i - 1], y[i]
-                if (ya <= 0) != (yb <= 0):
-                    g = 0 if ya > 0 else 1
-                    if want[c, g]:
-                        nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i],
-                                      _value(hc, E, im, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1],
-                                      _value(hc, E, im, K, c, i) + cst[s, c] + lin[s, c] * times[i])
+            _flags(y, yp, flags, M)
+            flags[0] = 0
+            for wi in range(mw):
+                if fw[wi] == 0:
                     continue
-                side = 1.0 if ya > 0 else -1.0
-                u, pmin = _cubic_turn(ya, yb, w * yp[i - 1], w * yp[i])
-                if side * pmin >= 0.01 * envd:
-                    continue
-                # the derivative at the cubic's turn, exactly
-                tm = times[i - 1] + u * w
-                gm = d0 + d1 * tm
-                gpm = d1
-                vm = cst[s, c] + lin[s, c] * tm
-                for k in range(K):
-                    e = _sample(E, im, k, i - 1) * np.exp(hm[k] * (u * w))
-                    z = hc[nch + c, k] * e
-                    gm += z.real
-                    gpm += (z * hm[k]).real
-                    vm += (hc[c, k] * e).real
-                if (gm <= 0) == (ya <= 0):
-                    continue
-                va = _value(hc, E, im, K, c, i - 1) + cst[s, c] + lin[s, c] * times[i - 1]
-                vb = _value(hc, E, im, K, c, i) + cst[s, c] + lin[s, c] * times[i]
-                g = 0 if ya > 0 else 1
-                if want[c, g]:
-                    nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, u * w, ya, gm, yp[i - 1], gpm, va, vm)
-                if want[c, 1 - g]:
-                    nb = _bracket(br_i, br_f, nb, i - 1, c, 1 - g, u * w, (1 - u) * w, gm, yb, gpm, yp[i], vm, vb)
+                for i in range(8 * wi, 8 * wi + 8):
+                    f = flags[i]
+                    if f == 0:
+                        continue
+                    if f & 1:
+                        ya = y[i - 1]
+                        g = 0 if ya > 0 else 1
+                        if want[c, g]:
+                            nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, times[i] - times[i - 1], ya, y[i],
+                                          yp[i - 1], yp[i], v[i - 1], v[i])
+                    else:
+                        nb = _dip(br_i, br_f, nb, i - 1, c, hm, hc, ET, im, K, nch, times, v, y, yp, cst[s, c],
+                                  lin[s, c], cst[s, nch + c], lin[s, nch + c], envd, want)
         # the samples beside each bracket first, so that refinement only runs where it can win
         for b in range(nb):
             c, g = br_i[b, 1], br_i[b, 2]
@@ -541,15 +565,16 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             gl, gr = sgn * br_f[b, 2], sgn * br_f[b, 3]
             if not (gl > 0 and gr <= 0) or br_f[b, 8] + wd * max(gl, -gr) < bv[g, s, c] + _NEGLIGIBLE * env[c]:
                 continue
+            d1 = lin[s, nch + c]
             tl = times[i] + off
             for k in range(K):
-                el = _sample(E, im, k, i)
+                el = _sample(ET, im, k, i)
                 if off > 0:
                     el = el * np.exp(hm[k] * off)
                 cdv[k] = hc[nch + c, k] * el
                 cvv[k] = hc[c, k] * el
-            _newton(K, hm, cdv, cvv, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, nch + c],
-                    lin[s, nch + c], vals)
+            _newton(K, hm, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, nch + c],
+                    d1, vals)
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, c] + lin[s, c] * (tl + tau))
             if v > bv[g, s, c]:
