@@ -255,9 +255,12 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     q = np.empty((S, N), complex)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     modal_start(Vinv, np.ascontiguousarray(Bn), z0, _COND_LIMIT, beta, q, bad)
+    # each channel's value, derivative and slope of the derivative are functions (body, order) with order
+    # 0..4 (x, v, a, jerk, snap); channels of one body share them, so each is evaluated once
     nch = pick.size
-    rows = np.concatenate([pick, pick + n])  # each channel's value row, then its derivative's, in x, v, a, jerk
-    order, body = rows // n, rows % n
+    fun = np.unique(np.concatenate([pick, pick + n, pick + 2 * n]))
+    vrow, drow, srow = (np.searchsorted(fun, r).astype(np.int64) for r in (pick, pick + n, pick + 2 * n))
+    order, body = fun // n, fun % n
     base = np.where(order == 0, body, n + body)  # the row of the state that each row is mu**power times
     power = np.maximum(order - 1, 0)
     zero = 2 * N  # of [Z0, Z1, 0]: the constant and linear terms of each row
@@ -270,13 +273,13 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         R = pc.nu.shape[1]
         poly = bool(np.any(pc.p0) or np.any(pc.p1))
         mu = np.zeros((S, N + R), complex)
-        coef = np.zeros((S, 2 * nch, N + R), complex)
-        cst = np.zeros((S, 2 * nch))
-        lin = np.zeros((S, 2 * nch))
+        coef = np.zeros((S, fun.size, N + R), complex)
+        cst = np.zeros((S, fun.size))
+        lin = np.zeros((S, fun.size))
         modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
                     np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, base, power,
                     cst_at, lin_at, mu, coef, cst, lin, bad)
-        search(mu, coef, cst, lin, np.ascontiguousarray(pc.start, dtype=float),
+        search(mu, coef, cst, lin, vrow, drow, srow, np.ascontiguousarray(pc.start, dtype=float),
                np.ascontiguousarray(pc.length, dtype=float), want, R == 0 and not poly, _OCTAVE_POINTS, _START - 1,
                _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, bad)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad

@@ -256,12 +256,12 @@ def _flags(y, yp, flags, M):  # pragma: no cover - compiled
         flags[i] = np.uint8(ch) | (np.uint8(dp) << np.uint8(1))
 
 
-@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64,
-                  types.complex128[::1], types.complex128[:, ::1], types.float64[:, ::1], types.int64[::1],
-                  types.int64, types.int64, types.float64[::1], types.float64[::1], types.float64[::1],
+@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
+                  types.int64, types.complex128[::1], types.complex128[:, ::1], types.float64[:, ::1],
+                  types.int64[::1], types.int64, types.float64[::1], types.float64[::1], types.float64[::1],
                   types.float64[::1], types.float64, types.float64, types.float64, types.float64, types.float64,
                   types.boolean[:, ::1]), cache=True, nogil=True, error_model="numpy", inline="always")
-def _dip(br_i, br_f, nb, i, c, hm, hc, ET, im, K, nch, times, v, y, yp, vc, vl, d0, d1, envd,
+def _dip(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, vl, d0, d1, envd,
          want):  # pragma: no cover - compiled
     """Brackets of a derivative that dips across zero and back inside step (i, i + 1); returns the new count.
 
@@ -283,10 +283,10 @@ def _dip(br_i, br_f, nb, i, c, hm, hc, ET, im, K, nch, times, v, y, yp, vc, vl, 
     vm = vc + vl * tm
     for k in range(K):
         e = _sample(ET, im, k, i) * np.exp(hm[k] * (u * w))
-        z = hc[nch + c, k] * e
+        z = hc[dr, k] * e
         gm += z.real
         gpm += (z * hm[k]).real
-        vm += (hc[c, k] * e).real
+        vm += (hc[vr, k] * e).real
     if (gm <= 0) == (ya <= 0):
         return nb
     g = 0 if ya > 0 else 1
@@ -297,15 +297,17 @@ def _dip(br_i, br_f, nb, i, c, hm, hc, ET, im, K, nch, times, v, y, yp, vc, vl, 
     return nb
 
 
-@njit(types.void(_c2, _c3, _f2, _f2, _f1, _f1, _b2, types.boolean, _f1, types.int64, _f1, types.float64,
+@njit(types.void(_c2, _c3, _f2, _f2, types.int64[::1], types.int64[::1], types.int64[::1], _f1, _f1, _b2,
+                 types.boolean, _f1, types.int64, _f1, types.float64,
                  types.float64, types.float64, types.float64, _f3, _f3, _b1),
       cache=True, nogil=True, error_model="numpy")
-def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizon, spacing, coarser, split,
-           max_search, bv, bt, bad):  # pragma: no cover - compiled
+def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, first, uniform, horizon, spacing,
+           coarser, split, max_search, bv, bt, bad):  # pragma: no cover - compiled
     """Raise the running extrema ``bv``/``bt`` (sign, scenario, channel) with one piece of each scenario.
 
-    A channel's value in the piece is ``Re(sum_k coef[s, c, k] e^{mu[s, k] t}) + cst[s, c] + lin[s, c] t``
-    for local time t in [0, length]; rows ``nch + c`` hold its derivative. The spectrum comes in exact
+    Row j of the piece is the function ``Re(sum_k coef[s, j, k] e^{mu[s, k] t}) + cst[s, j] + lin[s, j] t``
+    of local time t in [0, length]; channel c's value is row ``vrow[c]``, its derivative row ``drow[c]``
+    and the derivative's slope row ``srow[c]`` (channels of one body share rows). The spectrum comes in exact
     conjugate pairs with conjugate coefficients (LAPACK returns them so): one exponent of each pair is
     kept, its coefficient doubled. In a ``free`` piece (no load) the search ends where the envelope of
     every channel, sampled at ``length * horizon``, stays below what is already found.
@@ -324,12 +326,13 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     steps become ``bad``.
     """
     S, Kmax = mu.shape
-    nch = coef.shape[1] // 2
+    nch = vrow.shape[0]
+    J = coef.shape[1]
     n_oct = first.shape[0]
     F = n_oct + uniform + 1
     H = horizon.shape[0]
     hm = np.empty(Kmax, np.complex128)
-    hc = np.empty((2 * nch, Kmax), np.complex128)
+    hc = np.empty((J, Kmax), np.complex128)
     amp = np.empty((nch, Kmax))
     seg_n = np.empty(2 * Kmax + 2)
     seg_d = np.empty(2 * Kmax + 2)
@@ -350,9 +353,9 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
     fw = flags.view(np.uint64)
     e_buf = np.empty((2 * Kmax + 2) * mcap)
     t_buf = np.empty(mcap)
-    c_buf = np.empty(3 * nch * (2 * Kmax + 2))
+    c_buf = np.empty(J * (2 * Kmax + 2))
     ek = np.empty(Kmax, np.complex128)
-    y_buf = np.empty(3 * nch * mcap)
+    y_buf = np.empty(J * mcap)
     for s in range(S):
         if bad[s]:
             continue
@@ -364,15 +367,15 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 continue
             w = 2.0 if z.imag > 0 else 1.0
             nz = False
-            for c in range(2 * nch):
-                hc[c, K] = w * coef[s, c, k]
-                nz = nz or hc[c, K] != 0
+            for j in range(J):
+                hc[j, K] = w * coef[s, j, k]
+                nz = nz or hc[j, K] != 0
             if nz:
                 hm[K] = z
                 K += 1
         for c in range(nch):
             for k in range(K):
-                amp[c, k] = abs(hc[c, k])
+                amp[c, k] = abs(hc[vrow[c], k])
         L = length[s]
         if free:
             for c in range(nch):
@@ -396,7 +399,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             last = lo_i
             L = min(L, L * horizon[min(last + 1, H - 1)])
         for c in range(nch):
-            a = abs(cst[s, c]) + abs(lin[s, c]) * L
+            a = abs(cst[s, vrow[c]]) + abs(lin[s, vrow[c]]) * L
             for k in range(K):
                 a += amp[c, k]
             env[c] = a
@@ -417,7 +420,7 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             fw = flags.view(np.uint64)
             e_buf = np.empty((2 * Kmax + 2) * mcap)
             t_buf = np.empty(mcap)
-            y_buf = np.empty(3 * nch * mcap)
+            y_buf = np.empty(J * mcap)
         d_first = seg_d[0]
         # a real exponent's imaginary column would be zeros: only complex ones get one (the products below
         # are then real ones, with the same rounding as complex products with zero imaginary parts)
@@ -496,25 +499,26 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                         ET[m, ki] = cz.imag
                     m += 1
         # each channel's value, its derivative and the derivative's slope on the grid (one matrix product)
-        C = c_buf[:3 * nch * Kc].reshape((3 * nch, Kc))
-        for r in range(3 * nch):
+        C = c_buf[:J * Kc].reshape((J, Kc))
+        for r in range(J):
             for k in range(K):
-                z = hc[r, k] if r < 2 * nch else hc[r - nch, k] * hm[k]
+                z = hc[r, k]
                 C[r, k] = z.real
                 if im[k] >= 0:
                     C[r, im[k]] = -z.imag
-            C[r, Ke] = cst[s, r] if r < 2 * nch else lin[s, r - nch]
-            C[r, Ke + 1] = lin[s, r] if r < 2 * nch else 0.0
-        Y = y_buf[:3 * nch * M].reshape((3 * nch, M))
+            C[r, Ke] = cst[s, r]
+            C[r, Ke + 1] = lin[s, r]
+        Y = y_buf[:J * M].reshape((J, M))
         np.dot(C, ET.T, Y)
         mw = (M + 7) // 8
         for i in range(M, 8 * mw):
             flags[i] = 0
         nb = 0
         for c in range(nch):
-            v = Y[c]
-            y = Y[nch + c]
-            yp = Y[2 * nch + c]
+            vr, dr = vrow[c], drow[c]
+            v = Y[vr]
+            y = Y[dr]
+            yp = Y[srow[c]]
             # the piece's ends
             for g in range(2):
                 sgn = 1.0 if g == 0 else -1.0
@@ -525,9 +529,9 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                 if vb > bv[g, s, c]:
                     bv[g, s, c] = vb
                     bt[g, s, c] = tb
-            envd = abs(cst[s, nch + c]) + abs(lin[s, nch + c]) * L
+            envd = abs(cst[s, dr]) + abs(lin[s, dr]) * L
             for k in range(K):
-                envd += abs(hc[nch + c, k])
+                envd += abs(hc[dr, k])
             _flags(y, yp, flags, M)
             flags[0] = 0
             for wi in range(mw):
@@ -544,8 +548,8 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
                             nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, times[i] - times[i - 1], ya, y[i],
                                           yp[i - 1], yp[i], v[i - 1], v[i])
                     else:
-                        nb = _dip(br_i, br_f, nb, i - 1, c, hm, hc, ET, im, K, nch, times, v, y, yp, cst[s, c],
-                                  lin[s, c], cst[s, nch + c], lin[s, nch + c], envd, want)
+                        nb = _dip(br_i, br_f, nb, i - 1, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, cst[s, vr],
+                                  lin[s, vr], cst[s, dr], lin[s, dr], envd, want)
         # the samples beside each bracket first, so that refinement only runs where it can win
         for b in range(nb):
             c, g = br_i[b, 1], br_i[b, 2]
@@ -565,18 +569,18 @@ def search(mu, coef, cst, lin, start, length, want, free, first, uniform, horizo
             gl, gr = sgn * br_f[b, 2], sgn * br_f[b, 3]
             if not (gl > 0 and gr <= 0) or br_f[b, 8] + wd * max(gl, -gr) < bv[g, s, c] + _NEGLIGIBLE * env[c]:
                 continue
-            d1 = lin[s, nch + c]
+            vr, dr = vrow[c], drow[c]
             tl = times[i] + off
             for k in range(K):
                 el = _sample(ET, im, k, i)
                 if off > 0:
                     el = el * np.exp(hm[k] * off)
-                cdv[k] = hc[nch + c, k] * el
-                cvv[k] = hc[c, k] * el
-            _newton(K, hm, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, nch + c],
-                    d1, vals)
+                cdv[k] = hc[dr, k] * el
+                cvv[k] = hc[vr, k] * el
+            _newton(K, hm, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
+                    lin[s, dr], vals)
             tau = vals[0]
-            v = sgn * (vals[1] + cst[s, c] + lin[s, c] * (tl + tau))
+            v = sgn * (vals[1] + cst[s, vr] + lin[s, vr] * (tl + tau))
             if v > bv[g, s, c]:
                 bv[g, s, c] = v
                 bt[g, s, c] = t0 + tl + tau
@@ -711,14 +715,14 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
             p = power[j]
             for k in range(N):
                 m = lam[s, k]
-                f = 1.0 + 0j if p == 0 else (m if p == 1 else m * m)
+                f = 1.0 + 0j if p == 0 else (m if p == 1 else (m * m if p == 2 else m * m * m))
                 coef[s, j, k] = V[s, b, k] * qh[k] * f
             for r in range(R):
                 acc = 0j
                 for i in range(N):
                     acc += V[s, b, i] * qr[i, r]
                 m = nu[s, r]
-                f = 1.0 + 0j if p == 0 else (m if p == 1 else m * m)
+                f = 1.0 + 0j if p == 0 else (m if p == 1 else (m * m if p == 2 else m * m * m))
                 coef[s, j, N + r] = acc * f
             cst[s, j] = poly_terms[cst_at[j]]
             lin[s, j] = poly_terms[lin_at[j]]
