@@ -355,6 +355,10 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
     t_buf = np.empty(mcap)
     c_buf = np.empty(J * (2 * Kmax + 2))
     ek = np.empty(Kmax, np.complex128)
+    rr = np.empty(Kmax)
+    ri = np.empty(Kmax)
+    cr = np.empty(Kmax)
+    ci = np.empty(Kmax)
     y_buf = np.empty(J * mcap)
     for s in range(S):
         if bad[s]:
@@ -466,15 +470,6 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                 for i in range(n_oct + 1, F):
                     c = c * r
                     ET[i, k] = c
-                m = F - 1
-                c = 1.0
-                for j in range(nseg):
-                    r = math.exp(x * seg_d[j])
-                    for _i in range(int(seg_n[j])):
-                        c = c * r
-                        if j > 0 or _i > 0:
-                            ET[m, k] = c
-                        m += 1
                 continue
             ki = im[k]
             ET[0, ki] = 0.0
@@ -488,16 +483,31 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                 cz = cz * rz
                 ET[i, k] = cz.real
                 ET[i, ki] = cz.imag
-            m = F - 1
-            cz = 1.0 + 0j
-            for j in range(nseg):
-                rz = np.exp(z * seg_d[j])
-                for _i in range(int(seg_n[j])):
-                    cz = cz * rz
-                    if j > 0 or _i > 0:
-                        ET[m, k] = cz.real
-                        ET[m, ki] = cz.imag
+        # along the segments, all exponentials at once (independent products: no chain of latencies); a
+        # real one's products have zero imaginary parts, so the same rounding as real products
+        m = F - 1
+        for j in range(nseg):
+            for k in range(K):
+                rz = np.exp(hm[k] * seg_d[j])
+                rr[k] = rz.real
+                ri[k] = rz.imag
+            for _i in range(int(seg_n[j])):
+                if j == 0 and _i == 0:
+                    for k in range(K):
+                        cr[k] = rr[k]
+                        ci[k] = ri[k]
                     m += 1
+                    continue
+                row = ET[m]
+                for k in range(K):
+                    a, b = cr[k], ci[k]
+                    a, b = a * rr[k] - b * ri[k], a * ri[k] + b * rr[k]
+                    cr[k] = a
+                    ci[k] = b
+                    row[k] = a
+                    if im[k] >= 0:
+                        row[im[k]] = b
+                m += 1
         # each channel's value, its derivative and the derivative's slope on the grid (one matrix product)
         C = c_buf[:J * Kc].reshape((J, Kc))
         for r in range(J):
@@ -542,11 +552,21 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     if f == 0:
                         continue
                     if f & 1:
-                        ya = y[i - 1]
+                        ya, yb = y[i - 1], y[i]
                         g = 0 if ya > 0 else 1
-                        if want[c, g]:
-                            nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, times[i] - times[i - 1], ya, y[i],
-                                          yp[i - 1], yp[i], v[i - 1], v[i])
+                        if not want[c, g]:
+                            continue
+                        # the samples beside it count at once; it is kept only if its bound can still win
+                        sgn = 1.0 if g == 0 else -1.0
+                        vl, vh = sgn * v[i - 1], sgn * v[i]
+                        vs = max(vl, vh)
+                        if vs > bv[g, s, c]:
+                            bv[g, s, c] = vs
+                            bt[g, s, c] = t0 + (times[i - 1] if vl >= vh else times[i])
+                        w = times[i] - times[i - 1]
+                        if vs + w * max(sgn * ya, -sgn * yb) >= bv[g, s, c] + _NEGLIGIBLE * env[c]:
+                            nb = _bracket(br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i], v[i - 1],
+                                          v[i])
                     else:
                         nb = _dip(br_i, br_f, nb, i - 1, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, cst[s, vr],
                                   lin[s, vr], cst[s, dr], lin[s, dr], envd, want)
