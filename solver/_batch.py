@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import modal_piece, modal_start, search, spectrum_check
+from ._kernels import modal_piece, modal_start, modal_vectors, search, spectrum_check
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -238,14 +238,17 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
+    Km = np.einsum("ei,se,ej->sij", D, k, D)
+    Cm = np.einsum("ei,se,ej->sij", D, c, D)
     A = np.zeros((S, N, N))
     A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, k, D)
-    A[:, n:, n:] = -minv[:, :, None] * np.einsum("ei,se,ej->sij", D, c, D)
+    A[:, n:, :n] = -minv[:, :, None] * Km
+    A[:, n:, n:] = -minv[:, :, None] * Cm
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    lam, V = np.linalg.eig(A)
-    # an all-real spectrum (every mode overdamped) comes back as real arrays
-    lam, V = np.ascontiguousarray(lam, dtype=complex), np.ascontiguousarray(V, dtype=complex)
+    # eigenvalues by LAPACK (without vectors: half of eig's time); the vectors follow from the second-order form
+    lam = np.ascontiguousarray(np.linalg.eigvals(A), dtype=complex)  # real if every mode is overdamped
+    V = np.empty((S, N, N), complex)
+    modal_vectors(lam, mass, Km, Cm, V)
     scale = np.empty(S)
     bad = np.zeros(S, bool)
     spectrum_check(lam, scale, bad)

@@ -628,6 +628,73 @@ def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
                     bad[s] = True
 
 
+@njit(types.void(_c2, _f2, _f3, _f3, _c3), cache=True, nogil=True, error_model="numpy")
+def modal_vectors(lam, mass, K, C, V):  # pragma: no cover - compiled
+    """Unit eigenvectors of the first-order form of each scenario, from its second-order form.
+
+    Column i of ``V`` is ``[phi; lam_i phi]`` scaled to unit norm, with ``phi`` spanning the null space of
+    ``P = lam^2 diag(mass) + lam C + K`` (n x n): LU with complete pivoting leaves the vanishing pivot
+    last, and back substitution with the last unknown set to 1 gives ``phi``. The second eigenvalue of a
+    conjugate pair gets the conjugate vector, so that the pair's modal coefficients stay exact conjugates.
+    (The left eigenvectors ``[(lam M + C) phi; M phi]`` would give ``V^-1`` without an inverse, but only
+    as accurately as the vectors are biorthogonal: 4e-10 off on a stiff light body, where the inverse
+    is good to 5e-14.)
+    """
+    S, N = lam.shape
+    n = N // 2
+    P = np.empty((n, n), np.complex128)
+    pc = np.empty(n, np.int64)
+    x = np.empty(n, np.complex128)
+    for s in range(S):
+        for i in range(N):
+            la = lam[s, i]
+            if i > 0 and la.imag < 0 and lam[s, i - 1] == la.conjugate():
+                for r in range(N):
+                    V[s, r, i] = V[s, r, i - 1].conjugate()
+                continue
+            for r in range(n):
+                for c in range(n):
+                    P[r, c] = la * C[s, r, c] + K[s, r, c]
+                P[r, r] += la * la * mass[s, r]
+            for c in range(n):
+                pc[c] = c
+            for k in range(n - 1):
+                best, br, bc = -1.0, k, k
+                for r in range(k, n):
+                    for c in range(k, n):
+                        a = P[r, c].real ** 2 + P[r, c].imag ** 2
+                        if a > best:
+                            best, br, bc = a, r, c
+                if br != k:
+                    for c in range(n):
+                        P[k, c], P[br, c] = P[br, c], P[k, c]
+                if bc != k:
+                    for r in range(n):
+                        P[r, k], P[r, bc] = P[r, bc], P[r, k]
+                    pc[k], pc[bc] = pc[bc], pc[k]
+                if best == 0:
+                    continue
+                inv = 1.0 / P[k, k]
+                for r in range(k + 1, n):
+                    f = P[r, k] * inv
+                    for c in range(k + 1, n):
+                        P[r, c] -= f * P[k, c]
+            x[n - 1] = 1.0
+            for k in range(n - 2, -1, -1):
+                acc = 0j
+                for c in range(k + 1, n):
+                    acc += P[k, c] * x[c]
+                x[k] = -acc / P[k, k] if P[k, k] != 0 else 0j
+            nrm = 0.0
+            for k in range(n):
+                nrm += x[k].real ** 2 + x[k].imag ** 2
+            nrm = 1.0 / math.sqrt(nrm * (1.0 + la.real ** 2 + la.imag ** 2))
+            for k in range(n):
+                ph = x[k] * nrm
+                V[s, pc[k], i] = ph
+                V[s, n + pc[k], i] = la * ph
+
+
 @njit(types.void(_c3, _f3, _f2, types.float64, _c3, _c2, _b1), cache=True, nogil=True, error_model="numpy")
 def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - compiled
     """Modal load and initial-state coefficients ``beta = Vinv[:, n:] Bn``, ``q = Vinv z0``.
