@@ -71,9 +71,11 @@ def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  #
     for _it in range(60):
         g = 0.0
         dg = 0.0
+        ddg = 0.0
         v = 0.0
         v1 = 0.0
         v2 = 0.0
+        v3 = 0.0
         step_from = tau - at
         small = True
         for k in range(K):
@@ -85,22 +87,33 @@ def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  #
             e = ek[k]
             ce = cd[k] * e
             g += ce.real
-            dg += (ce * mu[k]).real
+            ce = ce * mu[k]
+            dg += ce.real
+            ddg += (ce * mu[k]).real
             cve = cv[k] * e
             v += cve.real
             cve = cve * mu[k]
             v1 += cve.real
-            v2 += (cve * mu[k]).real
+            cve = cve * mu[k]
+            v2 += cve.real
+            v3 += (cve * mu[k]).real
         g = sgn * (g + d0 + d1 * (tl + tau))
         dg = sgn * (dg + d1)
+        ddg = sgn * ddg
         if g > 0:
             lo = tau
         else:
             hi = tau
         step = 0.0 if g == 0 else g / dg
+        # Halley's correction: from the cubic's first guess (good to about 1e-3 of the width on the search
+        # grid) one step leaves about 1e-9 of it, and the value's Taylor series to third order 2e-14
+        h = 0.5 * step * ddg / dg
+        if abs(h) < 0.5:
+            step = step / (1.0 - h)
         new = tau - step
-        if abs(step) <= tol:
-            v += v1 * (new - tau) + 0.5 * v2 * (new - tau) ** 2
+        if abs(step) <= 1e-3 * width and lo <= new <= hi:
+            dt = new - tau
+            v += dt * (v1 + dt * (0.5 * v2 + dt * v3 / 6.0))
             tau = new
             break
         if not math.isfinite(new) or new <= lo or new >= hi:
