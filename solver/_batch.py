@@ -221,7 +221,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
                       method=method)
 
 
-_SPACING = math.pi / 4  # search points per radian of the fastest live oscillation
+_SPACING = math.pi / 3  # search points per radian of the fastest live oscillation
 _START = 17  # uniform points in the first step of a piece, both ends included
 _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema arbitrarily close to its start
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
