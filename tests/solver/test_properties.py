@@ -448,6 +448,30 @@ def test_batch_accelerations_keep_their_digits_in_a_stiff_chain():
         assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
 
 
+def test_batch_keeps_a_heavy_body_exact_beside_a_light_nearly_undamped_one():
+    # seeded fuzz (2026-12-15, seed 6, trial 41): a 0.11 kg body on a 2,600 rad/s mode with damping ratio 5e-4
+    # beside a 345 kg one; with LAPACK's eigenvectors b3's velocity maximum came out 1.56e-9 of its scale low,
+    # with the vectors from the null space of lam^2 M + lam C + K it agrees with the expm propagation
+    bodies = [Body("b0", 14.219240220617152, 0.0, 0.2919648689416636),
+              Body("b1", 2.4306305633420675, 0.0, 1.0219334240807194),
+              Body("b2", 0.11158963787262323, -0.002247340620547042, 0.2740042697037122),
+              Body("b3", 345.18643858809554, -0.008067792903996795, 0.0)]
+    els = [Element("e0", "b0", "b1", 2982352.4098852477, 19536.147727949163),
+           Element("e1", "b1", "b2", 764117.1878330415, 0.272564604504839),
+           Element("e2", "b2", "b3", 135.40970270367694, 0.0007774398932172926),
+           Element("e3", "b3", "ground", 155984.2271974552, 146.75645111845125)]
+    m = LinearModel(bodies, els, [Load("b0", make_pulse("triangular", peak_force=8082.082396141177,
+                                                         duration=0.24506133114486053))])
+    end = 6.5777672938602825
+    bp = batch_peaks(m, end_time=end)
+    assert bp.method[0] == "modal"
+    pk = simulate(m, end, 1e-3).peaks
+    for j, c in enumerate(bp.channels):
+        scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
+        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-10 * scale, c
+        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
+
+
 def test_batch_finds_two_turns_in_the_first_step_after_a_fast_mode_dies():
     # review (helper fuzz, trial 419): the -7421 1/s mode dies at 1.5 ms, after which the search step grows to
     # 41 ms; the velocity of b1 turns at 7 ms and 24 ms, inside that one step, and the maximum -0.0057818 m
