@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import modal_piece, modal_start, modal_vectors, search, spectrum_check
+from ._kernels import eigenvalues, modal_piece, modal_start, modal_vectors, search, spectrum_check
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -245,12 +245,13 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, :n] = -minv[:, :, None] * Km
     A[:, n:, n:] = -minv[:, :, None] * Cm
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    # eigenvalues by LAPACK (without vectors: half of eig's time); the vectors follow from the second-order form
-    lam = np.ascontiguousarray(np.linalg.eigvals(A), dtype=complex)  # real if every mode is overdamped
+    # eigenvalues by compiled balancing, Hessenberg reduction and QR; the vectors from the second-order form
+    bad = np.zeros(S, bool)
+    lam = np.empty((S, N), complex)
+    eigenvalues(A, lam, bad)
     V = np.empty((S, N, N), complex)
     modal_vectors(lam, mass, Km, Cm, V)
     scale = np.empty(S)
-    bad = np.zeros(S, bool)
     spectrum_check(lam, scale, bad)
     Vinv = np.ascontiguousarray(_inverse(np.where(bad[:, None, None], np.eye(N), V) if bad.any() else V))
     L = Bn.shape[2]

@@ -12,6 +12,7 @@ from solver import paper_model
 from solver._engine import build_pieces
 from solver._kernels import (
     balance,
+    eigenvalues,
     exo_exp,
     expm,
     first_roots,
@@ -172,3 +173,39 @@ def test_modal_vectors_are_the_eigenvectors_lapack_finds(seed):
             assert abs(abs(np.vdot(V_ref[s][:, j], V[s][:, i])) - 1.0) <= 1e-9
             if lam[s, i].imag < 0 and i > 0 and lam[s, i - 1] == np.conj(lam[s, i]):
                 assert np.array_equal(V[s][:, i], np.conj(V[s][:, i - 1]))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_eigenvalues_match_lapack(seed):
+    rng = np.random.default_rng(seed)
+    N = int(rng.integers(2, 13))
+    # general matrices over a range of scales, a few with a zero row (an exact zero eigenvalue)
+    A = rng.standard_normal((40, N, N)) * 10.0 ** rng.uniform(-3, 6, (40, 1, 1))
+    A[::7, -1, :] = 0.0
+    lam = np.empty((40, N), complex)
+    bad = np.zeros(40, bool)
+    eigenvalues(A, lam, bad)
+    assert not bad.any()
+    for s in range(40):
+        ref = np.linalg.eigvals(A[s]).astype(complex)
+        got = lam[s]
+        # each of ours is one of LAPACK's (to rounding of the matrix), and the multisets agree
+        tol = 1e-11 * np.abs(A[s]).max() * N
+        used = np.zeros(N, bool)
+        for z in got:
+            d = np.where(used, np.inf, np.abs(ref - z))
+            j = int(np.argmin(d))
+            assert d[j] <= tol, (s, z, ref)
+            used[j] = True
+        # conjugate pairs stored together, the positive imaginary part first
+        for i in range(N):
+            if got[i].imag > 0:
+                assert got[i + 1] == np.conj(got[i])
+
+
+def test_eigenvalues_of_a_non_finite_matrix_are_flagged():
+    A = np.full((1, 4, 4), np.nan)
+    lam = np.empty((1, 4), complex)
+    bad = np.zeros(1, bool)
+    eigenvalues(A, lam, bad)
+    assert bad[0]
