@@ -276,10 +276,10 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     for ip, pc in enumerate(pieces):
         R = pc.nu.shape[1]
         poly = bool(np.any(pc.p0) or np.any(pc.p1))
-        mu = np.zeros((S, N + R), complex)
-        coef = np.zeros((S, fun.size, N + R), complex)
-        cst = np.zeros((S, fun.size))
-        lin = np.zeros((S, fun.size))
+        mu = np.empty((S, N + R), complex)
+        coef = np.empty((S, fun.size, N + R), complex)
+        cst = np.empty((S, fun.size))
+        lin = np.empty((S, fun.size))
         modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
                     np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, base, power,
                     cst_at, lin_at, mu, coef, cst, lin, bad)
