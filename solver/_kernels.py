@@ -321,9 +321,9 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
     Row j of the piece is the function ``Re(sum_k coef[s, j, k] e^{mu[s, k] t}) + cst[s, j] + lin[s, j] t``
     of local time t in [0, length]; channel c's value is row ``vrow[c]``, its derivative row ``drow[c]``
     and the derivative's slope row ``srow[c]`` (channels of one body share rows). The spectrum comes in exact
-    conjugate pairs with conjugate coefficients (LAPACK returns them so): one exponent of each pair is
-    kept, its coefficient doubled. In a ``free`` piece (no load) the search ends where the envelope of
-    every channel, sampled at ``length * horizon``, stays below what is already found.
+    conjugate pairs with conjugate coefficients (``eigenvalues`` and ``modal_vectors`` return them so): one
+    exponent of each pair is kept, its coefficient doubled. In a ``free`` piece (no load) the search ends
+    where the envelope of every channel, sampled at ``length * horizon``, stays below what is already found.
 
     The value, the derivative and its slope are sampled (one matrix product) at 0, at the points
     ``first`` (fractions 2**-k of the first step), at ``uniform`` equal steps of the first step, and on
