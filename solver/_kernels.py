@@ -368,6 +368,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
     t_buf = np.empty(mcap)
     c_buf = np.empty(J * (2 * Kmax + 2))
     ek = np.empty(Kmax, np.complex128)
+    wmag = np.empty((mcap // 8 + 2, Kmax))
     rr = np.empty(Kmax)
     ri = np.empty(Kmax)
     cr = np.empty(Kmax)
@@ -394,6 +395,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
             for k in range(K):
                 amp[c, k] = abs(hc[vrow[c], k])
         L = length[s]
+        passive = False
         if free:
             for c in range(nch):
                 hi, lo = bv[0, s, c], bv[1, s, c]
@@ -404,6 +406,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
             grows = False
             for k in range(K):
                 grows = grows or hm[k].real > 0
+            passive = not grows
             lo_i, hi_i = 0, H  # horizon[lo_i] is above (or lo_i == 0); none from hi_i on is
             while hi_i - lo_i > 1:
                 i = hi_i - 1 if grows else (lo_i + hi_i) // 2
@@ -536,6 +539,16 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
         mw = (M + 7) // 8
         for i in range(M, 8 * mw):
             flags[i] = 0
+        if passive:
+            # each mode's magnitude at the last sample before each group of eight: in a passive free piece a
+            # channel's scan ends at the first group from which its envelope cannot beat what it has found
+            if mw + 1 > wmag.shape[0]:
+                wmag = np.empty((2 * mw + 2, Kmax))
+            for wi in range(1, mw):
+                i = 8 * wi - 1
+                for k in range(K):
+                    re = ET[i, k]
+                    wmag[wi, k] = math.sqrt(re * re + ET[i, im[k]] ** 2) if im[k] >= 0 else abs(re)
         nb = 0
         for c in range(nch):
             vr, dr = vrow[c], drow[c]
@@ -557,7 +570,16 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                 envd += abs(hc[dr, k])
             _flags(y, yp, flags, M)
             flags[0] = 0
+            lim = min(bv[0, s, c] if want[c, 0] else math.inf, bv[1, s, c] if want[c, 1] else math.inf)
+            floor = abs(cst[s, vr]) + abs(lin[s, vr]) * L
             for wi in range(mw):
+                if passive and wi > 0 and lim > 0:
+                    e = floor
+                    for k in range(K):
+                        e += amp[c, k] * wmag[wi, k]
+                    if e < lim * (1 - 1e-12):
+                        break
+                    lim = min(bv[0, s, c] if want[c, 0] else math.inf, bv[1, s, c] if want[c, 1] else math.inf)
                 if fw[wi] == 0:
                     continue
                 for i in range(8 * wi, 8 * wi + 8):
