@@ -35,7 +35,8 @@ class BatchPeaks:
     method : ndarray of str, shape (S,)
         ``"modal"`` for the vectorised path, ``"exact-expm"`` where a scenario fell back to
         :func:`simulate`: ill-conditioned eigenvectors, a zero or repeated eigenvalue (a free-floating
-        model, say), resonant forcing, or a search grid over ``_MAX_SEARCH`` points in a piece.
+        model, say), an eigenvalue iteration that does not converge, resonant forcing, or a search grid
+        over ``_MAX_SEARCH`` points in a piece.
     """
 
     channels: tuple[str, ...]
@@ -221,7 +222,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
                       method=method)
 
 
-_SPACING = math.pi / 3  # search points per radian of the fastest live oscillation
+_SPACING = math.pi / 3  # radians of the fastest live |lambda| per search step
 _START = 17  # uniform points in the first step of a piece, both ends included
 _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema arbitrarily close to its start
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
