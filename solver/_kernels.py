@@ -63,8 +63,8 @@ def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  #
         tau = 0.5 * width
     tau = min(max(tau, 0.0), width)
     lo, hi = 0.0, width
-    # Newton converges quadratically here: after a last step of at most tol the time is good to about
-    # tol**2 / width, and the value follows from its Taylor series at the last point (error ~ tol**3)
+    # the usual exit is the Halley step below; where the iterates leave the bracket, bisection ends once
+    # the bracket is narrower than tol, and the value is then evaluated there exactly
     tol = 1e-6 * width
     v = 0.0
     at = math.nan
