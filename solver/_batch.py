@@ -228,6 +228,7 @@ _OCTAVES = 24  # and points at 2**-k of that step, k = 5.._OCTAVES, for extrema 
 _COARSER = 2.0  # a segment whose step is this much longer than the previous one's has its first step split
 _SPLIT = 8  # into this many
 _OCTAVE_POINTS = 2.0 ** -np.arange(_OCTAVES, 4, -1.0)
+_NO_POINTS = np.empty(0)  # a free piece has none
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
@@ -284,9 +285,14 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
                     np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, base, power,
                     cst_at, lin_at, mu, coef, cst, lin, bad)
+        # the first step's octave and uniform points are for a piece that starts at rest and for the
+        # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
+        # first step is like any later one
+        free = R == 0 and not poly
         search(mu, coef, cst, lin, vrow, drow, srow, np.ascontiguousarray(pc.start, dtype=float),
-               np.ascontiguousarray(pc.length, dtype=float), want, R == 0 and not poly, _OCTAVE_POINTS, _START - 1,
-               _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, bad)
+               np.ascontiguousarray(pc.length, dtype=float), want, free, _NO_POINTS if free else _OCTAVE_POINTS,
+               1 if free else _START - 1, _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt,
+               bad)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
 
 
