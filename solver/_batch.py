@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import eigenvalues, modal_piece, modal_start, modal_vectors, search, spectrum_check
+from ._kernels import eigenvalues, modal_inverse, modal_piece, modal_start, modal_vectors, search, spectrum_check
 from ._model import Body, LinearModel, Load
 from ._pulses import Pulse, make_pulse
 from ._simulate import BODY_QUANTITIES, simulate
@@ -255,7 +255,8 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     modal_vectors(lam, mass, Km, Cm, V)
     scale = np.empty(S)
     spectrum_check(lam, scale, bad)
-    Vinv = np.ascontiguousarray(_inverse(np.where(bad[:, None, None], np.eye(N), V) if bad.any() else V))
+    Vinv = np.empty((S, N, N), complex)
+    modal_inverse(lam, V, Vinv, bad)
     L = Bn.shape[2]
     beta = np.empty((S, N, L), complex)
     q = np.empty((S, N), complex)
@@ -294,20 +295,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
                1 if free else _START - 1, _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt,
                bad)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
-
-
-def _inverse(V: CArray) -> CArray:
-    """Batched inverse; an exactly singular matrix (a defective model) gets NaN, not an exception."""
-    try:
-        return np.asarray(np.linalg.inv(V), dtype=np.complex128)
-    except np.linalg.LinAlgError:
-        out = np.full_like(V, np.nan)
-        for s in range(V.shape[0]):
-            try:
-                out[s] = np.linalg.inv(V[s])
-            except np.linalg.LinAlgError:
-                pass
-        return out
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:

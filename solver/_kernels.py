@@ -730,6 +730,93 @@ def modal_vectors(lam, mass, K, C, V):  # pragma: no cover - compiled
                 V[s, n + pc[k], i] = la * ph
 
 
+@njit(types.void(_c2, _c3, _c3, _b1), cache=True, nogil=True, error_model="numpy")
+def modal_inverse(lam, V, Vinv, bad):  # pragma: no cover - compiled
+    """``Vinv = V^-1`` through the real form ``W = V P^-1`` (LU with partial pivoting, real arithmetic).
+
+    ``V``'s columns come as ``modal_vectors`` writes them: a real eigenvalue's vector is real and a
+    conjugate pair's second vector is the first one's conjugate, so ``W`` holds ``v`` for the first
+    and ``Re v``, ``Im v`` for a pair, and the pair's rows of ``V^-1`` are ``(w_1 -+ i w_2) / 2`` from
+    rows ``w_1, w_2`` of ``W^-1``. ``W`` has ``V``'s condition number. Scenarios already ``bad`` are left
+    alone; an exactly singular ``W`` gives NaN (``modal_start`` then flags the scenario).
+    """
+    S, N = lam.shape
+    W = np.empty((N, N))
+    X = np.empty((N, N))
+    piv = np.empty(N, np.int64)
+    pair = np.empty(N, np.bool_)  # column i is the second of a conjugate pair
+    for s in range(S):
+        if bad[s]:
+            continue
+        for i in range(N):
+            pair[i] = i > 0 and lam[s, i].imag < 0 and lam[s, i - 1] == lam[s, i].conjugate()
+        for i in range(N):
+            # a complex eigenvalue without its exact conjugate beside it has no real form (nor does search
+            # represent it)
+            if lam[s, i].imag != 0 and not pair[i] and not (i + 1 < N and pair[i + 1]):
+                bad[s] = True
+        if bad[s]:
+            continue
+        for r in range(N):
+            for i in range(N):
+                W[r, i] = V[s, r, i - 1].imag if pair[i] else V[s, r, i].real
+        singular = False
+        for k in range(N):
+            p, best = k, abs(W[k, k])
+            for r in range(k + 1, N):
+                if abs(W[r, k]) > best:
+                    p, best = r, abs(W[r, k])
+            piv[k] = p
+            if best == 0:
+                singular = True
+                break
+            if p != k:
+                for c in range(N):
+                    W[k, c], W[p, c] = W[p, c], W[k, c]
+            inv = 1.0 / W[k, k]
+            for r in range(k + 1, N):
+                f = W[r, k] * inv
+                W[r, k] = f
+                for c in range(k + 1, N):
+                    W[r, c] -= f * W[k, c]
+        if singular:
+            for r in range(N):
+                for c in range(N):
+                    Vinv[s, r, c] = complex(math.nan, math.nan)
+            continue
+        # W^-1 column by column: P W = L U, so W^-1 e_j solves L U x = P e_j
+        for j in range(N):
+            for r in range(N):
+                X[r, j] = 1.0 if r == j else 0.0
+        for k in range(N):
+            p = piv[k]
+            if p != k:
+                for j in range(N):
+                    X[k, j], X[p, j] = X[p, j], X[k, j]
+        for k in range(N):
+            for r in range(k + 1, N):
+                f = W[r, k]
+                if f != 0:
+                    for j in range(N):
+                        X[r, j] -= f * X[k, j]
+        for k in range(N - 1, -1, -1):
+            inv = 1.0 / W[k, k]
+            for j in range(N):
+                acc = X[k, j]
+                for c in range(k + 1, N):
+                    acc -= W[k, c] * X[c, j]
+                X[k, j] = acc * inv
+        for i in range(N):
+            if pair[i]:
+                for c in range(N):
+                    a, b = 0.5 * X[i - 1, c], 0.5 * X[i, c]
+                    Vinv[s, i - 1, c] = complex(a, -b)
+                    Vinv[s, i, c] = complex(a, b)
+            elif not (i + 1 < N and pair[i + 1]):
+                for c in range(N):
+                    Vinv[s, i, c] = X[i, c]
+
+
 @njit(types.void(_c3, _f3, _f2, types.float64, _c3, _c2, _b1), cache=True, nogil=True, error_model="numpy")
 def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - compiled
     """Modal load and initial-state coefficients ``beta = Vinv[:, n:] Bn``, ``q = Vinv z0``.

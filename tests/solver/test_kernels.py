@@ -17,6 +17,7 @@ from solver._kernels import (
     expm,
     first_roots,
     leading_sign,
+    modal_inverse,
     modal_vectors,
     scaled_powers,
     series_terms,
@@ -173,6 +174,67 @@ def test_modal_vectors_are_the_eigenvectors_lapack_finds(seed):
             assert abs(abs(np.vdot(V_ref[s][:, j], V[s][:, i])) - 1.0) <= 1e-9
             if lam[s, i].imag < 0 and i > 0 and lam[s, i - 1] == np.conj(lam[s, i]):
                 assert np.array_equal(V[s][:, i], np.conj(V[s][:, i - 1]))
+
+
+def _chain_matrices(rng, S, n):
+    """Mass, stiffness, damping and state matrices of S random chains of n bodies, the last to ground."""
+    mass = 10 ** rng.uniform(-1, 2.5, (S, n))
+    D = np.zeros((n + 1, n))
+    for i in range(n):
+        D[i, i] = 1.0
+        if i + 1 < n:
+            D[i, i + 1] = -1.0
+    D[n, n - 1] = 1.0
+    k = 10 ** rng.uniform(2, 6.5, (S, n + 1))
+    c = 10 ** rng.uniform(-1, 4, (S, n + 1))
+    K = np.einsum("ei,se,ej->sij", D, k, D)
+    C = np.einsum("ei,se,ej->sij", D, c, D)
+    A = np.zeros((S, 2 * n, 2 * n))
+    A[:, :n, n:] = np.eye(n)
+    A[:, n:, :n] = -K / mass[:, :, None]
+    A[:, n:, n:] = -C / mass[:, :, None]
+    return mass, K, C, A
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_modal_inverse_is_as_good_as_lapacks_inverse(seed):
+    # the real-form LU inverse against LAPACK's complex one, on real, complex and mixed spectra
+    rng = np.random.default_rng(100 + seed)
+    S, n = 32, int(rng.integers(1, 6))
+    mass, K, C, A = _chain_matrices(rng, S, n)
+    lam = np.empty((S, 2 * n), complex)
+    bad = np.zeros(S, bool)
+    eigenvalues(A, lam, bad)
+    V = np.empty((S, 2 * n, 2 * n), complex)
+    modal_vectors(lam, mass, K, C, V)
+    Vinv = np.empty_like(V)
+    modal_inverse(lam, V, Vinv, bad)
+    assert not bad.any()
+    eye = np.eye(2 * n)
+    for s in range(S):
+        ref = np.linalg.inv(V[s])
+        cond = np.linalg.cond(V[s])
+        assert np.abs(Vinv[s] @ V[s] - eye).max() <= max(10 * np.abs(ref @ V[s] - eye).max(), 1e-15 * cond)
+        assert np.abs(Vinv[s] - ref).max() <= 1e-13 * cond * np.abs(ref).max()
+        # the rows of a conjugate pair are exact conjugates, so modal sums stay real
+        for i in range(1, 2 * n):
+            if lam[s, i].imag < 0 and lam[s, i - 1] == np.conj(lam[s, i]):
+                assert np.array_equal(Vinv[s, i], np.conj(Vinv[s, i - 1]))
+
+
+def test_modal_inverse_flags_what_it_cannot_invert():
+    # a pair [v, conj v] is inverted; an exactly singular matrix gets NaN (modal_start then flags it); a
+    # complex eigenvalue without its conjugate beside it is flagged at once; one already flagged is left alone
+    lam = np.array([[1j, -1j], [-1.0, -2.0], [1j, 2j], [-1.0, -2.0]])
+    pair = [[1.0, 1.0], [1j, -1j]]
+    V = np.array([pair, [[1.0, 1.0], [1.0, 1.0]], np.eye(2), np.eye(2)], dtype=complex)
+    Vinv = np.zeros_like(V)
+    bad = np.array([False, False, False, True])
+    modal_inverse(lam, V, Vinv, bad)
+    assert bad.tolist() == [False, False, True, True]
+    assert np.allclose(Vinv[0], np.linalg.inv(V[0]), rtol=0, atol=1e-15)
+    assert np.isnan(Vinv[1]).all()
+    assert (Vinv[3] == 0).all()
 
 
 @pytest.mark.parametrize("seed", range(6))
