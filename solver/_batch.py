@@ -265,8 +265,13 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     # each channel's value, derivative and slope of the derivative are functions (body, order) with order
     # 0..4 (x, v, a, jerk, snap); channels of one body share them, so each is evaluated once
     nch = pick.size
-    fun = np.unique(np.concatenate([pick, pick + n, pick + 2 * n]))
-    vrow, drow, srow = (np.searchsorted(fun, r).astype(np.int64) for r in (pick, pick + n, pick + 2 * n))
+    # rows sampled on the whole search grid (derivatives and slopes) first; those only ever a channel's
+    # value are evaluated at the few samples where they count
+    grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
+    fun = np.concatenate([grid, np.setdiff1d(pick, grid)])
+    at = np.full(5 * n, -1, np.int64)
+    at[fun] = np.arange(fun.size)
+    vrow, drow, srow = at[pick], at[pick + n], at[pick + 2 * n]
     order, body = fun // n, fun % n
     base = np.where(order == 0, body, n + body)  # the row of the state that each row is mu**power times
     power = np.maximum(order - 1, 0)
@@ -292,8 +297,8 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         free = R == 0 and not poly
         search(mu, coef, cst, lin, vrow, drow, srow, np.ascontiguousarray(pc.start, dtype=float),
                np.ascontiguousarray(pc.length, dtype=float), want, free, _NO_POINTS if free else _OCTAVE_POINTS,
-               1 if free else _START - 1, _HORIZON, _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt,
-               bad)
+               1 if free else _START - 1, grid.size, _HORIZON, _SPACING, _COARSER, float(_SPLIT),
+               float(_MAX_SEARCH), bv, bt, bad)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
 
 

@@ -214,6 +214,16 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
     return nseg
 
 
+@njit(types.float64(types.float64[:, ::1], types.float64[:, ::1], types.int64, types.int64),
+      cache=True, nogil=True, error_model="numpy", inline="always")
+def _value(C, ET, r, i):  # pragma: no cover - compiled
+    """Row ``r`` of the grid product at sample ``i``, for a row left out of it."""
+    acc = 0.0
+    for k in range(C.shape[1]):
+        acc += C[r, k] * ET[i, k]
+    return acc
+
+
 @njit(types.complex128(types.float64[:, ::1], types.int64[::1], types.int64, types.int64),
       cache=True, nogil=True, error_model="numpy",
       inline="always")
@@ -311,11 +321,11 @@ def _dip(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, v
 
 
 @njit(types.void(_c2, _c3, _f2, _f2, types.int64[::1], types.int64[::1], types.int64[::1], _f1, _f1, _b2,
-                 types.boolean, _f1, types.int64, _f1, types.float64,
+                 types.boolean, _f1, types.int64, types.int64, _f1, types.float64,
                  types.float64, types.float64, types.float64, _f3, _f3, _b1),
       cache=True, nogil=True, error_model="numpy")
-def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, first, uniform, horizon, spacing,
-           coarser, split, max_search, bv, bt, bad):  # pragma: no cover - compiled
+def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, first, uniform, grid, horizon,
+           spacing, coarser, split, max_search, bv, bt, bad):  # pragma: no cover - compiled
     """Raise the running extrema ``bv``/``bt`` (sign, scenario, channel) with one piece of each scenario.
 
     Row j of the piece is the function ``Re(sum_k coef[s, j, k] e^{mu[s, k] t}) + cst[s, j] + lin[s, j] t``
@@ -325,11 +335,12 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
     exponent of each pair is kept, its coefficient doubled. In a ``free`` piece (no load) the search ends
     where the envelope of every channel, sampled at ``length * horizon``, stays below what is already found.
 
-    The value, the derivative and its slope are sampled (one matrix product) at 0, at the points
-    ``first`` (fractions 2**-k of the first step), at ``uniform`` equal steps of the first step, and on
-    along piecewise-uniform segments (``_segments``): a channel that starts at rest can turn twice within
-    its first step, at a time scale set by the load and the initial state rather than by any mode, and so
-    can one whose piece is a single step. Brackets are the steps where the derivative changes sign, and
+    The derivative and its slope are sampled (one matrix product over the first ``grid`` rows; a row that
+    is only ever a value is evaluated where it counts) at 0, at the points ``first`` (fractions 2**-k of
+    the first step), at ``uniform`` equal steps of the first step, and on along piecewise-uniform segments
+    (``_segments``): a channel that starts at rest can turn twice within its first step, at a time scale
+    set by the load and the initial state rather than by any mode, and so can one whose piece is a single
+    step. Brackets are the steps where the derivative changes sign, and
     those where it dips across zero and back (``_flags``, ``_dip``). The piece's ends and the samples
     beside every bracket count as candidates; a bracket whose bound (best end sample plus width times
     the larger end slope) can beat the channel's best by more than rounding is refined by safeguarded
@@ -535,7 +546,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
             C[r, Ke] = cst[s, r]
             C[r, Ke + 1] = lin[s, r]
         Y = y_buf[:J * M].reshape((J, M))
-        np.dot(C, ET.T, Y)
+        np.dot(C[:grid], ET.T, Y[:grid])
         mw = (M + 7) // 8
         for i in range(M, 8 * mw):
             flags[i] = 0
@@ -555,6 +566,10 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
             v = Y[vr]
             y = Y[dr]
             yp = Y[srow[c]]
+            lazy = vr >= grid
+            if lazy:
+                v[0] = _value(C, ET, vr, 0)
+                v[M - 1] = _value(C, ET, vr, M - 1)
             # the piece's ends
             for g in range(2):
                 sgn = 1.0 if g == 0 else -1.0
@@ -586,6 +601,9 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     f = flags[i]
                     if f == 0:
                         continue
+                    if lazy:
+                        v[i - 1] = _value(C, ET, vr, i - 1)
+                        v[i] = _value(C, ET, vr, i)
                     if f & 1:
                         ya, yb = y[i - 1], y[i]
                         g = 0 if ya > 0 else 1
