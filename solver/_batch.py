@@ -240,8 +240,9 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
-    Km = np.einsum("ei,se,ej->sij", D, k, D)
-    Cm = np.einsum("ei,se,ej->sij", D, c, D)
+    DD = (D[:, :, None] * D[:, None, :]).reshape(D.shape[0], n * n)  # element e's pattern D_e D_e^T
+    Km = (k @ DD).reshape(S, n, n)
+    Cm = (c @ DD).reshape(S, n, n)
     A = np.zeros((S, N, N))
     A[:, :n, n:] = np.eye(n)
     A[:, n:, :n] = -minv[:, :, None] * Km

@@ -890,6 +890,8 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
     a0 = np.empty(N, np.complex128)
     a1 = np.empty(N, np.complex128)
     poly_terms = np.empty(2 * N + 1)
+    pw = np.empty((4, N + R), np.complex128)
+    vq = np.empty((N, R), np.complex128)
     w = np.empty(N, np.complex128)
     zL = np.empty(N)
     for s in range(S):
@@ -937,20 +939,32 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
             poly_terms[b] = z0.real
             poly_terms[N + b] = z1.real
         poly_terms[2 * N] = 0.0
-        for j in range(J):
-            b = base[j]
-            p = power[j]
-            for k in range(N):
-                m = lam[s, k]
-                f = 1.0 + 0j if p == 0 else (m if p == 1 else (m * m if p == 2 else m * m * m))
-                coef[s, j, k] = V[s, b, k] * qh[k] * f
+        # the exponents' powers 0..3 and each state row's load terms, shared by the rows built on them
+        for k in range(N):
+            m = lam[s, k]
+            pw[0, k] = 1.0
+            pw[1, k] = m
+            pw[2, k] = m * m
+            pw[3, k] = m * m * m
+        for r in range(R):
+            m = nu[s, r]
+            pw[0, N + r] = 1.0
+            pw[1, N + r] = m
+            pw[2, N + r] = m * m
+            pw[3, N + r] = m * m * m
+        for b in range(N):
             for r in range(R):
                 acc = 0j
                 for i in range(N):
                     acc += V[s, b, i] * qr[i, r]
-                m = nu[s, r]
-                f = 1.0 + 0j if p == 0 else (m if p == 1 else (m * m if p == 2 else m * m * m))
-                coef[s, j, N + r] = acc * f
+                vq[b, r] = acc
+        for j in range(J):
+            b = base[j]
+            p = power[j]
+            for k in range(N):
+                coef[s, j, k] = V[s, b, k] * qh[k] * pw[p, k]
+            for r in range(R):
+                coef[s, j, N + r] = vq[b, r] * pw[p, N + r]
             cst[s, j] = poly_terms[cst_at[j]]
             lin[s, j] = poly_terms[lin_at[j]]
         if advance:
