@@ -199,7 +199,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     out = {k: np.zeros((S, pick.size)) for k in ("max", "t_max", "min", "t_min")}
     bad = np.zeros(S, bool)
     idx = np.arange(S)
-    chunk = 1024
+    chunk = 512
     for c0 in range(0, S, chunk):
         sel = idx[c0:c0 + chunk]
         res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, pick, want)
