@@ -34,18 +34,21 @@ def _rexp(x):  # pragma: no cover - compiled
     return math.exp(x)
 
 
-@njit(types.float64(types.int64, types.complex128[::1], types.complex128[::1], types.complex128[::1],
-                    types.complex128[::1], types.float64, types.float64, types.float64, types.float64, types.float64,
-                    types.float64, types.float64, types.float64, types.float64, types.float64[::1]),
+@njit(types.float64(types.int64, types.complex128[::1], types.int64[::1], types.complex128[::1],
+                    types.complex128[::1], types.complex128[::1], types.float64, types.float64, types.float64,
+                    types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
+                    types.float64[::1]),
       cache=True, nogil=True, error_model="numpy")
-def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
+def _newton(K, mu, im, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
     """Safeguarded Newton on a bracket's derivative; ``vals`` gets (local time, value).
 
     ``cd`` and ``cv`` are the derivative's and the value's coefficients at the bracket's start, so that
     ``d(tau) = Re(sum cd e^{mu tau}) + d0 + d1 (tl + tau)``; ``sgn d`` is ``gl`` > 0 at the start and
     ``gr`` <= 0 at ``width``, with slopes ``hl`` and ``hr``. The first guess is the root of the cubic
     that matches those four numbers. ``ek`` is scratch for the exponentials: after the first iterate
-    each is updated by the exponential of the small Newton step.
+    each is updated by the exponential of the small Newton step. A real exponent (``im[k] < 0``) only
+    needs the real part of its coefficient, in real arithmetic. The derivative's coefficients are the
+    value's times ``mu`` (to rounding), so the value's Taylor terms are the derivative's sums.
     """
     u = gl / (gl - gr)
     a, b = width * hl, width * hr
@@ -73,30 +76,32 @@ def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  #
         dg = 0.0
         ddg = 0.0
         v = 0.0
-        v1 = 0.0
-        v2 = 0.0
-        v3 = 0.0
         step_from = tau - at
         small = True
         for k in range(K):
             small = small and abs(mu[k].real * step_from) + abs(mu[k].imag * step_from) < 0.00390625
         for k in range(K):
-            ek[k] = ek[k] * _exp(mu[k] * step_from) if small else np.exp(mu[k] * tau)
+            if im[k] < 0:
+                x = mu[k].real
+                e = ek[k].real * _rexp(x * step_from) if small else math.exp(x * tau)
+                ek[k] = e
+                ce = cd[k].real * e
+                g += ce
+                ce = ce * x
+                dg += ce
+                ddg += ce * x
+                v += cv[k].real * e
+            else:
+                ec = ek[k] * _exp(mu[k] * step_from) if small else np.exp(mu[k] * tau)
+                ek[k] = ec
+                cz = cd[k] * ec
+                g += cz.real
+                cz = cz * mu[k]
+                dg += cz.real
+                ddg += (cz * mu[k]).real
+                v += (cv[k] * ec).real
         at = tau
-        for k in range(K):
-            e = ek[k]
-            ce = cd[k] * e
-            g += ce.real
-            ce = ce * mu[k]
-            dg += ce.real
-            ddg += (ce * mu[k]).real
-            cve = cv[k] * e
-            v += cve.real
-            cve = cve * mu[k]
-            v1 += cve.real
-            cve = cve * mu[k]
-            v2 += cve.real
-            v3 += (cve * mu[k]).real
+        v1, v2, v3 = g, dg, ddg
         g = sgn * (g + d0 + d1 * (tl + tau))
         dg = sgn * (dg + d1)
         ddg = sgn * ddg
@@ -121,7 +126,10 @@ def _newton(K, mu, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  #
         if hi - lo <= tol:
             v = 0.0
             for k in range(K):
-                v += (cv[k] * ek[k] * np.exp(mu[k] * (new - tau))).real
+                if im[k] < 0:
+                    v += cv[k].real * ek[k].real * math.exp(mu[k].real * (new - tau))
+                else:
+                    v += (cv[k] * ek[k] * np.exp(mu[k] * (new - tau))).real
             tau = new
             break
         tau = new
@@ -305,11 +313,19 @@ def _dip(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, v
     gpm = d1
     vm = vc + vl * tm
     for k in range(K):
-        e = _sample(ET, im, k, i) * np.exp(hm[k] * (u * w))
-        z = hc[dr, k] * e
-        gm += z.real
-        gpm += (z * hm[k]).real
-        vm += (hc[vr, k] * e).real
+        if im[k] < 0:
+            x = hm[k].real
+            er = ET[i, k] * math.exp(x * (u * w))
+            r = hc[dr, k].real * er
+            gm += r
+            gpm += r * x
+            vm += hc[vr, k].real * er
+        else:
+            e = _sample(ET, im, k, i) * np.exp(hm[k] * (u * w))
+            z = hc[dr, k] * e
+            gm += z.real
+            gpm += (z * hm[k]).real
+            vm += (hc[vr, k] * e).real
     if (gm <= 0) == (ya <= 0):
         return nb
     g = 0 if ya > 0 else 1
@@ -650,7 +666,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     el = el * np.exp(hm[k] * off)
                 cdv[k] = hc[dr, k] * el
                 cvv[k] = hc[vr, k] * el
-            _newton(K, hm, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
+            _newton(K, hm, im, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
                     lin[s, dr], vals)
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, vr] + lin[s, vr] * (tl + tau))
