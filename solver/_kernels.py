@@ -26,6 +26,12 @@ def _exp(z):  # pragma: no cover - compiled
     return np.exp(z)
 
 
+@njit(types.float64(types.complex128), cache=True, nogil=True, error_model="numpy", inline="always")
+def _cabs(z):  # pragma: no cover - compiled
+    """``abs(z)`` without ``hypot``'s care for overflow (the search's magnitudes are far from it)."""
+    return math.sqrt(z.real * z.real + z.imag * z.imag)
+
+
 @njit(types.float64(types.float64), cache=True, nogil=True, error_model="numpy")
 def _rexp(x):  # pragma: no cover - compiled
     """``_exp`` of a real argument: the same series, in real arithmetic (so the same rounding)."""
@@ -178,7 +184,7 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
             t = max(t, amp[c, k])
         top[c] = max(t, 1e-300)
     for k in range(K):
-        size[k] = abs(mu[k])
+        size[k] = _cabs(mu[k])
         r = 0.0
         for c in range(nch):
             r = max(r, amp[c, k] / top[c])
@@ -420,7 +426,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                 K += 1
         for c in range(nch):
             for k in range(K):
-                amp[c, k] = abs(hc[vrow[c], k])
+                amp[c, k] = _cabs(hc[vrow[c], k])
         L = length[s]
         passive = False
         if free:
@@ -598,7 +604,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     bt[g, s, c] = tb
             envd = abs(cst[s, dr]) + abs(lin[s, dr]) * L
             for k in range(K):
-                envd += abs(hc[dr, k])
+                envd += _cabs(hc[dr, k])
             _flags(y, yp, flags, M)
             flags[0] = 0
             lim = min(bv[0, s, c] if want[c, 0] else math.inf, bv[1, s, c] if want[c, 1] else math.inf)
@@ -686,14 +692,14 @@ def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
     for s in range(S):
         top = 0.0
         for i in range(N):
-            top = max(top, abs(lam[s, i]))
+            top = max(top, _cabs(lam[s, i]))
         sc = top + 1.0
         scale[s] = sc
         for i in range(N):
-            if abs(lam[s, i]) < 1e-7 * sc:
+            if _cabs(lam[s, i]) < 1e-7 * sc:
                 bad[s] = True
             for j in range(i + 1, N):
-                if abs(lam[s, i] - lam[s, j]) < 1e-7 * sc:
+                if _cabs(lam[s, i] - lam[s, j]) < 1e-7 * sc:
                     bad[s] = True
 
 
@@ -922,7 +928,7 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
                 P1 += beta[s, i, ld] * p1[s, ld]
             la = lam[s, i]
             if poly:
-                if abs(la) < 1e-9 * sc:
+                if _cabs(la) < 1e-9 * sc:
                     bad[s] = True
                 a1[i] = -P1 / la
                 a0[i] = -P0 / la - P1 / (la * la)
@@ -932,7 +938,7 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
             tot = 0j
             for r in range(R):
                 den = nu[s, r] - la
-                if abs(den) < 1e-6 * sc:
+                if _cabs(den) < 1e-6 * sc:
                     bad[s] = True
                 acc = 0j
                 for ld in range(Ld):
