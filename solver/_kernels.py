@@ -170,7 +170,9 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
     largest share of any channel (``amp``, channels by exponents) has decayed below 1e-12 of that
     channel's largest modal amplitude. Where a segment's step is over ``coarser`` times the previous
     one's (a fast mode has just died), its first step is split into ``split``: the slow motion left
-    behind can turn twice within it. ``work`` is scratch of at least ``3 K + nch`` floats.
+    behind can turn twice within it, unless it is a single mode (a real one is monotone, a complex one's
+    derivative vanishes once per pi / Im(mu), over three steps) or nothing. ``work`` is scratch of at
+    least ``3 K + nch`` floats.
     """
     K = mu.shape[0]
     nch = amp.shape[0]
@@ -209,12 +211,14 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
         span = hi - lo
         if span > 0:
             om = 0.0
+            live = 0
             for k in range(K):
                 if death[k] > lo:
                     om = max(om, size[k])
+                    live += 1
             n = max(math.ceil(span * om / spacing), 1.0)
             d = span / n
-            if prev > 0 and d > coarser * prev:
+            if prev > 0 and d > coarser * prev and live > 1:
                 seg_n[nseg] = split
                 seg_d[nseg] = d / split
                 nseg += 1
