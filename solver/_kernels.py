@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit, types
 
 _NEGLIGIBLE = 1e-15  # relative to a channel's envelope: below rounding
+_SINGLE = 2.7  # radians of |mu| per search step where a single mode is live (its derivative vanishes every pi)
 
 _c2 = types.complex128[:, ::1]
 _c3 = types.complex128[:, :, ::1]
@@ -43,9 +44,9 @@ def _rexp(x):  # pragma: no cover - compiled
 @njit(types.float64(types.int64, types.complex128[::1], types.int64[::1], types.complex128[::1],
                     types.complex128[::1], types.complex128[::1], types.float64, types.float64, types.float64,
                     types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
-                    types.float64[::1]),
+                    types.float64, types.float64[::1]),
       cache=True, nogil=True, error_model="numpy")
-def _newton(K, mu, im, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
+def _newton(K, mu, im, cd, cv, ek, sgn, width, tw, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
     """Safeguarded Newton on a bracket's derivative; ``vals`` gets (local time, value).
 
     ``cd`` and ``cv`` are the derivative's and the value's coefficients at the bracket's start, so that
@@ -54,7 +55,9 @@ def _newton(K, mu, im, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals)
     that matches those four numbers. ``ek`` is scratch for the exponentials: after the first iterate
     each is updated by the exponential of the small Newton step. A real exponent (``im[k] < 0``) only
     needs the real part of its coefficient, in real arithmetic. The derivative's coefficients are the
-    value's times ``mu`` (to rounding), so the value's Taylor terms are the derivative's sums.
+    value's times ``mu`` (to rounding), so the value's Taylor terms are the derivative's sums. A step is
+    small enough for them below ``1e-3 tw``: ``tw`` is the width, or less where the bracket is wider than
+    the usual search step of the live modes.
     """
     u = gl / (gl - gr)
     a, b = width * hl, width * hr
@@ -122,7 +125,7 @@ def _newton(K, mu, im, cd, cv, ek, sgn, width, gl, gr, hl, hr, tl, d0, d1, vals)
         if abs(h) < 0.5:
             step = step / (1.0 - h)
         new = tau - step
-        if abs(step) <= 1e-3 * width and lo <= new <= hi:
+        if abs(step) <= 1e-3 * tw and lo <= new <= hi:
             dt = new - tau
             v += dt * (v1 + dt * (0.5 * v2 + dt * v3 / 6.0))
             tau = new
@@ -166,7 +169,8 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
 
     Within each segment the step follows the fastest live time scale ``|mu|`` (not only oscillation: a
-    sum of real exponentials also has extrema), ``spacing`` radians a step. A mode is live until its
+    sum of real exponentials also has extrema), ``spacing`` radians a step, or ``_SINGLE`` where a single
+    mode is live (a sign change a step: its derivative vanishes once per pi / Im(mu)). A mode is live until its
     largest share of any channel (``amp``, channels by exponents) has decayed below 1e-12 of that
     channel's largest modal amplitude. Where a segment's step is over ``coarser`` times the previous
     one's (a fast mode has just died), its first step is split into ``split``: the slow motion left
@@ -216,7 +220,7 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
                 if death[k] > lo:
                     om = max(om, size[k])
                     live += 1
-            n = max(math.ceil(span * om / spacing), 1.0)
+            n = max(math.ceil(span * om / (spacing if live > 1 else _SINGLE)), 1.0)
             d = span / n
             if prev > 0 and d > coarser * prev and live > 1:
                 seg_n[nseg] = split
@@ -676,7 +680,13 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     el = el * np.exp(hm[k] * off)
                 cdv[k] = hc[dr, k] * el
                 cvv[k] = hc[vr, k] * el
-            _newton(K, hm, im, cdv, cvv, ek, sgn, wd, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
+            # the usual search step of the modes live here (a single mode's is wider)
+            om = 0.0
+            for k in range(K):
+                if seg_w[k] > tl:
+                    om = max(om, _cabs(hm[k]))
+            tw = min(wd, spacing / om) if om > 0 else wd
+            _newton(K, hm, im, cdv, cvv, ek, sgn, wd, tw, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
                     lin[s, dr], vals)
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, vr] + lin[s, vr] * (tl + tau))
