@@ -200,9 +200,10 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     bad = np.zeros(S, bool)
     idx = np.arange(S)
     chunk = 512
+    layout = _rows(pick, len(model.bodies))
     for c0 in range(0, S, chunk):
         sel = idx[c0:c0 + chunk]
-        res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, pick, want)
+        res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, layout, want)
         for k in out:
             out[k][sel] = res[k]
         bad[sel] = b
@@ -232,7 +233,43 @@ _NO_POINTS = np.empty(0)  # a free piece has none
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
-def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, pick: NDArray[np.int_],
+@dataclass(frozen=True)
+class _Rows:
+    """The functions the search evaluates, (body, order) with order 0..4 (x, v, a, jerk, snap).
+
+    Each channel's value, derivative and the derivative's slope are rows ``vrow``, ``drow``, ``srow``;
+    channels of one body share them. The first ``grid`` rows (derivatives and slopes) are sampled on
+    the whole search grid; a row that is only ever a value is evaluated where it counts. Row j is state
+    row ``base[j]`` times ``mu**power[j]``, its polynomial part at ``cst_at[j]``/``lin_at[j]`` of
+    ``[Z0, Z1, 0]``.
+    """
+
+    grid: int
+    vrow: NDArray[np.int64]
+    drow: NDArray[np.int64]
+    srow: NDArray[np.int64]
+    base: NDArray[np.int64]
+    power: NDArray[np.int64]
+    cst_at: NDArray[np.int64]
+    lin_at: NDArray[np.int64]
+
+
+def _rows(pick: NDArray[np.int_], n: int) -> _Rows:
+    N = 2 * n
+    grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
+    fun = np.concatenate([grid, np.setdiff1d(pick, grid)])
+    at = np.full(5 * n, -1, np.int64)
+    at[fun] = np.arange(fun.size)
+    order, body = fun // n, fun % n
+    zero = 2 * N
+    return _Rows(
+        grid=int(grid.size), vrow=at[pick], drow=at[pick + n], srow=at[pick + 2 * n],
+        base=np.where(order == 0, body, n + body).astype(np.int64), power=np.maximum(order - 1, 0).astype(np.int64),
+        cst_at=np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero).astype(np.int64),
+        lin_at=np.select([order == 0, order == 1], [N + body, N + n + body], zero).astype(np.int64))
+
+
+def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: _Rows,
                  want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
     n = len(model.bodies)
     mass, k, c = P["masses"], P["stiffness"], P["damping"]
@@ -263,22 +300,7 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     q = np.empty((S, N), complex)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     modal_start(Vinv, np.ascontiguousarray(Bn), z0, _COND_LIMIT, beta, q, bad)
-    # each channel's value, derivative and slope of the derivative are functions (body, order) with order
-    # 0..4 (x, v, a, jerk, snap); channels of one body share them, so each is evaluated once
-    nch = pick.size
-    # rows sampled on the whole search grid (derivatives and slopes) first; those only ever a channel's
-    # value are evaluated at the few samples where they count
-    grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
-    fun = np.concatenate([grid, np.setdiff1d(pick, grid)])
-    at = np.full(5 * n, -1, np.int64)
-    at[fun] = np.arange(fun.size)
-    vrow, drow, srow = at[pick], at[pick + n], at[pick + 2 * n]
-    order, body = fun // n, fun % n
-    base = np.where(order == 0, body, n + body)  # the row of the state that each row is mu**power times
-    power = np.maximum(order - 1, 0)
-    zero = 2 * N  # of [Z0, Z1, 0]: the constant and linear terms of each row
-    cst_at = np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero)
-    lin_at = np.select([order == 0, order == 1], [N + body, N + n + body], zero)
+    nch = rows.vrow.size
     bv = np.full((2, S, nch), -np.inf)  # sign times the best value: maximum, then minimum
     bt = np.zeros((2, S, nch))
     pieces = _pulse_pieces(kind, F, T, end_time)
@@ -286,19 +308,19 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
         R = pc.nu.shape[1]
         poly = bool(np.any(pc.p0) or np.any(pc.p1))
         mu = np.empty((S, N + R), complex)
-        coef = np.empty((S, fun.size, N + R), complex)
-        cst = np.empty((S, fun.size))
-        lin = np.empty((S, fun.size))
+        coef = np.empty((S, rows.base.size, N + R), complex)
+        cst = np.empty((S, rows.base.size))
+        lin = np.empty((S, rows.base.size))
         modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
-                    np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, base, power,
-                    cst_at, lin_at, mu, coef, cst, lin, bad)
+                    np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, rows.base,
+                    rows.power, rows.cst_at, rows.lin_at, mu, coef, cst, lin, bad)
         # the first step's octave and uniform points are for a piece that starts at rest and for the
         # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
         # first step is like any later one
         free = R == 0 and not poly
-        search(mu, coef, cst, lin, vrow, drow, srow, np.ascontiguousarray(pc.start, dtype=float),
+        search(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, np.ascontiguousarray(pc.start, dtype=float),
                np.ascontiguousarray(pc.length, dtype=float), want, free, _NO_POINTS if free else _OCTAVE_POINTS,
-               1 if free else _START - 1, grid.size, _HORIZON, _SPACING, _COARSER, float(_SPLIT),
+               1 if free else _START - 1, rows.grid, _HORIZON, _SPACING, _COARSER, float(_SPLIT),
                float(_MAX_SEARCH), bv, bt, bad)
     return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
 
