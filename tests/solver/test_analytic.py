@@ -214,3 +214,44 @@ def test_failed_solve_is_a_result_not_an_exception():
 def test_bad_input_raises_value_error(bad):
     with pytest.raises(ValueError):
         bad()
+
+
+def test_batch_peaks_of_a_lightly_damped_oscillator_over_many_periods():
+    # after the pulse one mode is live, so the batch search steps 2.7 rad of |lambda| (one sign change of
+    # the derivative a step); every channel's extrema over 32 periods against the closed form, located by
+    # root finding on the closed-form derivative on each side of the pulse's end
+    from scipy.optimize import brentq
+
+    from solver import batch_peaks
+
+    c = 0.02 * 2 * math.sqrt(K * M)
+    F, T, end = 1000.0, 0.0237, 1.0
+    segs = segments("rectangular", F, T)
+    bp = batch_peaks(sdof(M, c, K, make_pulse("rectangular", peak_force=F, duration=T)), end_time=end)
+
+    def kinematics(t, force):
+        x, v = sdof_response(M, c, K, segs, np.atleast_1d(np.asarray(t, dtype=float)))
+        a = (force - c * v - K * x) / M
+        return [x, v, a, (-c * a - K * v) / M]  # jerk: the force is constant on each side
+
+    candidates: list[list[tuple[float, float]]] = [[], [], []]
+    for lo, hi, force in ((0.0, T, F), (T, end, 0.0)):
+        t = np.linspace(lo, hi, 200_001)
+        rows = kinematics(t, force)
+        for q in range(3):
+            val = rows[q]
+            candidates[q] += [(float(t[0]), float(val[0])), (float(t[-1]), float(val[-1]))]
+            der = rows[q + 1]
+            for i in np.nonzero(np.sign(der[:-1]) * np.sign(der[1:]) < 0)[0]:
+                r = brentq(lambda s, q=q, force=force: float(kinematics(s, force)[q + 1][0]), t[i], t[i + 1],
+                           xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                candidates[q].append((r, float(kinematics(r, force)[q][0])))
+    for q, quantity in enumerate(("displacement", "velocity", "acceleration")):
+        j = bp.channels.index(f"mass.{quantity}")
+        best_max = max(candidates[q], key=lambda p: p[1])
+        best_min = min(candidates[q], key=lambda p: p[1])
+        scale = max(abs(best_max[1]), abs(best_min[1]))
+        assert abs(bp.max[0, j] - best_max[1]) <= 1e-10 * scale, quantity
+        assert abs(bp.min[0, j] - best_min[1]) <= 1e-10 * scale, quantity
+        assert bp.t_max[0, j] == pytest.approx(best_max[0], abs=1e-6)
+        assert bp.t_min[0, j] == pytest.approx(best_min[0], abs=1e-6)
