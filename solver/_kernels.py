@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit, types
 
 _NEGLIGIBLE = 1e-15  # relative to a channel's envelope: below rounding
+_SHORT_RAMP = 1e-2  # |lambda| times a ramp piece's length below which modal sums cancel (see modal_piece)
 _SINGLE = 2.7  # radians of |mu| per search step where a single mode is live (its derivative vanishes every pi)
 
 _c2 = types.complex128[:, ::1]
@@ -915,7 +916,10 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
     velocity rows through ``A V = V diag(lam)``, which keeps the rounding of ``M^-1 K x + M^-1 C v`` out
     of small accelerations); ``cst``/``lin`` pick the polynomial part (``[Re V a0, Re V a1, 0]``).
     Forcing at an eigenvalue (resonance) or a polynomial load on a zero eigenvalue makes a scenario
-    ``bad``. With ``advance``, ``q`` becomes the modal state at the piece's end.
+    ``bad``, and so does a ramp on a piece shorter than ``_SHORT_RAMP / |lam|`` of a mode it loads: the
+    ramp's particular solution (``P1 / lam**2``) and the modal response cancel there, and the peaks lose
+    ``1e-15 / (|lam| length)**2`` of their scale. With ``advance``, ``q`` becomes the modal state at the
+    piece's end.
     """
     S, N = lam.shape
     R = nu.shape[1]
@@ -942,7 +946,7 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
                 P1 += beta[s, i, ld] * p1[s, ld]
             la = lam[s, i]
             if poly:
-                if _cabs(la) < 1e-9 * sc:
+                if _cabs(la) < 1e-9 * sc or (P1 != 0 and _cabs(la) * length[s] < _SHORT_RAMP):
                     bad[s] = True
                 a1[i] = -P1 / la
                 a0[i] = -P0 / la - P1 / (la * la)

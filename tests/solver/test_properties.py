@@ -379,6 +379,26 @@ def test_batch_falls_back_on_defective_models():
     assert bp.max[0, 0] == pytest.approx(pk.max["a.displacement"].value, rel=1e-9)
 
 
+def test_batch_falls_back_on_a_ramp_far_shorter_than_the_slowest_mode():
+    # seeded fuzz (seventh session, pulses of 0.1-100 ms): a 0.12 ms triangular pulse on a chain whose slow
+    # mode is 3.15 rad/s; the ramp's particular solution (P1 / lambda**2) and the modal response cancel, and
+    # the modal sums were 1.5e-9 off a velocity peak. Ten times longer pulses stay modal
+    bodies = [Body("b0", 0.20251372417595156), Body("b1", 120.67037102285977, -0.0022497849614023396)]
+    els = [Element("e0", "b0", "b1", 227.75467501160782, 13.582849102465099),
+           Element("e1", "b1", "ground", 1199.0357720189047, 0.07607577577105668)]
+    end = 0.995601095672476
+    for T, method in ((0.00012060663473218286, "exact-expm"), (0.012060663473218286, "modal")):
+        m = LinearModel(bodies, els, [Load("b1", make_pulse("triangular", peak_force=-13119.06, duration=T)),
+                                      Load("b0", make_pulse("triangular", peak_force=-9633.90, duration=T))])
+        bp = batch_peaks(m, end_time=end)
+        assert list(bp.method) == [method]
+        pk = simulate(m, end, T / 50).peaks
+        for j, name in enumerate(bp.channels):
+            scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
+            assert abs(bp.max[0, j] - pk.max[name].value) <= 1e-9 * scale, (T, name)
+            assert abs(bp.min[0, j] - pk.min[name].value) <= 1e-9 * scale, (T, name)
+
+
 def test_paper_parameters_are_table_1():
     assert PAPER_PARAMETERS["M3"] == 250.0 and PAPER_PARAMETERS["k3L"] == PAPER_PARAMETERS["k3R"] == 1e5
 
