@@ -255,6 +255,7 @@ class _Rows:
 
 
 def _rows(pick: NDArray[np.int_], n: int) -> _Rows:
+    """The row layout for channels ``pick`` (indices into ``BODY_QUANTITIES`` by body) of n bodies."""
     N = 2 * n
     grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
     fun = np.concatenate([grid, np.setdiff1d(pick, grid)])

@@ -876,7 +876,7 @@ def modal_inverse(lam, V, Vinv, bad):  # pragma: no cover - compiled
 def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - compiled
     """Modal load and initial-state coefficients ``beta = Vinv[:, n:] Bn``, ``q = Vinv z0``.
 
-    A scenario whose Frobenius condition number ``sqrt(N) ||Vinv||_F`` (LAPACK's eigenvectors have unit
+    A scenario whose Frobenius condition number ``sqrt(N) ||Vinv||_F`` (the eigenvectors have unit
     norm, so ``||V||_F = sqrt(N)``; never below the 2-norm one) is over ``cond_limit`` or not finite
     becomes ``bad``.
     """
