@@ -140,42 +140,6 @@ def test_leading_sign_looks_past_vanishing_derivatives():
     assert out.tolist() == [1.0, -1.0, 0.0, -1.0]
 
 
-@pytest.mark.parametrize("seed", range(8))
-def test_modal_vectors_are_the_eigenvectors_lapack_finds(seed):
-    # random chains of 1-5 bodies, underdamped to overdamped (real, complex and mixed spectra)
-    rng = np.random.default_rng(seed)
-    S, n = 16, int(rng.integers(1, 6))
-    mass = 10 ** rng.uniform(-1, 2.5, (S, n))
-    D = np.zeros((n + 1, n))
-    for i in range(n):
-        D[i, i] = 1.0
-        if i + 1 < n:
-            D[i, i + 1] = -1.0
-    D[n, n - 1] = 1.0  # the last body also to ground
-    k = 10 ** rng.uniform(2, 6.5, (S, n + 1))
-    c = 10 ** rng.uniform(-1, 4, (S, n + 1))
-    K = np.einsum("ei,se,ej->sij", D, k, D)
-    C = np.einsum("ei,se,ej->sij", D, c, D)
-    A = np.zeros((S, 2 * n, 2 * n))
-    A[:, :n, n:] = np.eye(n)
-    A[:, n:, :n] = -K / mass[:, :, None]
-    A[:, n:, n:] = -C / mass[:, :, None]
-    lam = np.ascontiguousarray(np.linalg.eigvals(A), dtype=complex)
-    V = np.empty((S, 2 * n, 2 * n), complex)
-    modal_vectors(lam, mass, K, C, V)
-    lam_ref, V_ref = np.linalg.eig(A)
-    for s in range(S):
-        scale = np.abs(A[s]).max()
-        assert np.allclose(np.linalg.norm(V[s], axis=0), 1.0, rtol=0, atol=1e-14)
-        assert np.abs(A[s] @ V[s] - V[s] * lam[s]).max() <= 1e-13 * scale
-        for i in range(2 * n):
-            j = int(np.argmin(np.abs(lam_ref[s] - lam[s, i])))
-            # the same unit vector up to a phase
-            assert abs(abs(np.vdot(V_ref[s][:, j], V[s][:, i])) - 1.0) <= 1e-9
-            if lam[s, i].imag < 0 and i > 0 and lam[s, i - 1] == np.conj(lam[s, i]):
-                assert np.array_equal(V[s][:, i], np.conj(V[s][:, i - 1]))
-
-
 def _chain_matrices(rng, S, n):
     """Mass, stiffness, damping and state matrices of S random chains of n bodies, the last to ground."""
     mass = 10 ** rng.uniform(-1, 2.5, (S, n))
@@ -194,6 +158,28 @@ def _chain_matrices(rng, S, n):
     A[:, n:, :n] = -K / mass[:, :, None]
     A[:, n:, n:] = -C / mass[:, :, None]
     return mass, K, C, A
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_modal_vectors_are_the_eigenvectors_lapack_finds(seed):
+    # random chains of 1-5 bodies, underdamped to overdamped (real, complex and mixed spectra)
+    rng = np.random.default_rng(seed)
+    S, n = 16, int(rng.integers(1, 6))
+    mass, K, C, A = _chain_matrices(rng, S, n)
+    lam = np.ascontiguousarray(np.linalg.eigvals(A), dtype=complex)
+    V = np.empty((S, 2 * n, 2 * n), complex)
+    modal_vectors(lam, mass, K, C, V)
+    lam_ref, V_ref = np.linalg.eig(A)
+    for s in range(S):
+        scale = np.abs(A[s]).max()
+        assert np.allclose(np.linalg.norm(V[s], axis=0), 1.0, rtol=0, atol=1e-14)
+        assert np.abs(A[s] @ V[s] - V[s] * lam[s]).max() <= 1e-13 * scale
+        for i in range(2 * n):
+            j = int(np.argmin(np.abs(lam_ref[s] - lam[s, i])))
+            # the same unit vector up to a phase
+            assert abs(abs(np.vdot(V_ref[s][:, j], V[s][:, i])) - 1.0) <= 1e-9
+            if lam[s, i].imag < 0 and i > 0 and lam[s, i - 1] == np.conj(lam[s, i]):
+                assert np.array_equal(V[s][:, i], np.conj(V[s][:, i - 1]))
 
 
 @pytest.mark.parametrize("seed", range(8))
