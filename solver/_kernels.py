@@ -164,20 +164,21 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
 
 
 @njit(types.int64(types.complex128[::1], types.float64[:, :], types.float64, types.float64, types.float64,
-                  types.float64, types.float64[::1], types.float64[::1], types.float64[::1]),
+                  types.float64, types.boolean, types.float64[::1], types.float64[::1], types.float64[::1]),
       cache=True, nogil=True, error_model="numpy")
-def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # pragma: no cover - compiled
+def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, work):  # pragma: no cover - compiled
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
 
     Within each segment the step follows the fastest live time scale ``|mu|`` (not only oscillation: a
-    sum of real exponentials also has extrema), ``spacing`` radians a step, or ``_SINGLE`` where a single
-    mode is live (a sign change a step: its derivative vanishes once per pi / Im(mu)). A mode is live until its
+    sum of real exponentials also has extrema), ``spacing`` radians a step. A mode is live until its
     largest share of any channel (``amp``, channels by exponents) has decayed below 1e-12 of that
     channel's largest modal amplitude. Where a segment's step is over ``coarser`` times the previous
     one's (a fast mode has just died), its first step is split into ``split``: the slow motion left
-    behind can turn twice within it, unless it is a single mode (a real one is monotone, a complex one's
-    derivative vanishes once per pi / Im(mu), over three steps) or nothing. ``work`` is scratch of at
-    least ``3 K + nch`` floats.
+    behind can turn twice within it. Not so where nothing is live, nor, where the derivatives are
+    ``plain`` (no polynomial part), where a single mode is: a real one is monotone and a complex one's
+    derivative vanishes once per pi / Im(mu), so there the step is ``_SINGLE`` radians (one sign change
+    a step). A constant in a derivative (a ramp's velocity) would move those zeros arbitrarily close.
+    ``work`` is scratch of at least ``3 K + nch`` floats.
     """
     K = mu.shape[0]
     nch = amp.shape[0]
@@ -221,9 +222,10 @@ def _segments(mu, amp, length, spacing, coarser, split, seg_n, seg_d, work):  # 
                 if death[k] > lo:
                     om = max(om, size[k])
                     live += 1
-            n = max(math.ceil(span * om / (spacing if live > 1 else _SINGLE)), 1.0)
+            one = live == 0 or (live == 1 and plain)
+            n = max(math.ceil(span * om / (_SINGLE if one else spacing)), 1.0)
             d = span / n
-            if prev > 0 and d > coarser * prev and live > 1:
+            if prev > 0 and d > coarser * prev and not one:
                 seg_n[nseg] = split
                 seg_d[nseg] = d / split
                 nseg += 1
@@ -465,7 +467,10 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
             for k in range(K):
                 a += amp[c, k]
             env[c] = a
-        nseg = _segments(hm[:K], amp[:, :K], L, spacing, coarser, split, seg_n, seg_d, seg_w)
+        plain = True
+        for c in range(nch):
+            plain = plain and cst[s, drow[c]] == 0 and lin[s, drow[c]] == 0
+        nseg = _segments(hm[:K], amp[:, :K], L, spacing, coarser, split, plain, seg_n, seg_d, seg_w)
         total = 0.0
         for j in range(nseg):
             total += seg_n[j]
