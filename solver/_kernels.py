@@ -9,7 +9,7 @@ from numba import njit, types
 
 _NEGLIGIBLE = 1e-15  # relative to a channel's envelope: below rounding
 _SHORT_RAMP = 1e-2  # |lambda| times a ramp piece's length below which modal sums cancel (see modal_piece)
-_SINGLE = 2.7  # radians of |mu| per search step where a single mode is live (its derivative vanishes every pi)
+_SINGLE = 2.7  # radians of |mu| a search step where one mode is live (its derivative vanishes once per pi)
 
 _c2 = types.complex128[:, ::1]
 _c3 = types.complex128[:, :, ::1]

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from scipy.optimize import brentq
 
 from solver import (
     Body,
@@ -14,6 +15,7 @@ from solver import (
     LinearModel,
     Load,
     Tabulated,
+    batch_peaks,
     make_pulse,
     modal_analysis,
     paper_model,
@@ -220,10 +222,6 @@ def test_batch_peaks_of_a_lightly_damped_oscillator_over_many_periods():
     # after the pulse one mode is live, so the batch search steps 2.7 rad of |lambda| (one sign change of
     # the derivative a step); every channel's extrema over 32 periods against the closed form, located by
     # root finding on the closed-form derivative on each side of the pulse's end
-    from scipy.optimize import brentq
-
-    from solver import batch_peaks
-
     c = 0.02 * 2 * math.sqrt(K * M)
     F, T, end = 1000.0, 0.0237, 1.0
     segs = segments("rectangular", F, T)
