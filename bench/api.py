@@ -1,7 +1,8 @@
 """API benchmark against a real uvicorn process: GET /healthz vs POST /v1/simulations?wait=true (paper scenario).
 
-Run: ``.venv/bin/python bench/api.py``. Uses a temporary SQLite database, 2 solver workers and result reuse off,
-so every POST really simulates and stores its histories.
+Run: ``.venv/bin/python bench/api.py``. Uses a temporary SQLite database (migrated at start-up), 2 solver workers and
+result reuse off, so every POST really simulates and stores its histories. The goals are ratios to ``GET /healthz``
+measured in the same run, on the same machine, with the client sharing its cores.
 """
 
 from __future__ import annotations
@@ -95,7 +96,6 @@ def main() -> None:
     tmp = tempfile.mkdtemp(prefix="crashlpm-bench-")
     db = f"sqlite:///{tmp}/bench.db"
     env = {**os.environ, "CRASHLPM_DATABASE_URL": db, "CRASHLPM_WORKERS": "2", "CRASHLPM_REUSE_RESULTS": "false"}
-    subprocess.run([sys.executable, "-m", "alembic", "upgrade", "head"], cwd=ROOT, env=env, check=True)
     port = free_port()
     url = f"http://127.0.0.1:{port}"
     proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port",
@@ -126,8 +126,9 @@ def main() -> None:
     print(f"  POST /v1/simulations?wait=true p50 {p50s:7.2f} ms  p99 {p99s:7.2f} ms  {rate_s:7.0f} sim/s (8 clients)")
     print(f"  ratio POST/healthz: p50 {p50s / p50h:.1f}x, throughput {rate_h / rate_s:.1f}x   "
           f"(mean POST {statistics.mean(lat_s) * 1e3:.2f} ms)")
-    print(f"GOAL post_wait_p50: {p50s:.2f} ms (goal < 15 ms) {'met' if p50s < 15 else 'missed'}")
-    print(f"GOAL post_wait_throughput: {rate_s:.0f} sim/s (goal >= 100 sim/s) {'met' if rate_s >= 100 else 'missed'}")
+    lat, thr = p50s / p50h, rate_h / rate_s
+    print(f"GOAL post_wait_p50_vs_healthz: {lat:.1f}x (goal <= 10x) {'met' if lat <= 10 else 'missed'}")
+    print(f"GOAL post_wait_throughput_vs_healthz: 1/{thr:.1f} (goal >= 1/10) {'met' if thr <= 10 else 'missed'}")
 
 
 if __name__ == "__main__":

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from alembic import context
 
-from service import models  # noqa: F401  (registers the tables)
-from service.config import Settings
-from service.db import Base, make_engine
+from service.kit.db import make_engine
+from service.kit.settings import Settings
+from service.models import Base
 
 config = context.config
 url = config.get_main_option("sqlalchemy.url") or Settings().database_url

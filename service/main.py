@@ -1,82 +1,66 @@
-"""Application factory and lifespan."""
+"""Application factory and lifespan: the database (schema checked or migrated), the worker pool, the job runner."""
 
 from __future__ import annotations
 
 import logging
-from collections.abc import AsyncIterator, Callable
-from concurrent.futures import Executor
+import time
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from functools import partial
 from typing import Any
 
 from fastapi import FastAPI
-from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from .api import calibrations, misc, pulses, simulations, studies
-from .config import Settings, get_settings
-from .db import make_engine, make_sessionmaker
-from .errors import FastJSON, PayloadTooLarge, add_exception_handlers, problem_response
-from .jobs import JobManager, dask_pool, process_pool
-from .studies import StudyRunner
+from .analysis import routes as analysis
+from .calibrations import routes as calibrations
+from .calibrations import service as calibration_jobs
+from .health import routes as health
+from .kit.db import make_engine, make_sessionmaker
+from .kit.http import BodyLimit
+from .kit.migrations import prepare_schema
+from .kit.pool import Clock, ExecutorFactory, WorkerPool, dask_pool, process_pool
+from .kit.problems import FastJSON, add_exception_handlers
+from .kit.runner import JobRunner
+from .kit.settings import Settings, get_settings
+from .presets import routes as presets
+from .pulses import routes as pulses
+from .simulations import routes as simulations
+from .simulations import service as simulation_jobs
+from .studies import driver as study_jobs
+from .studies import routes as studies
 
 log = logging.getLogger(__name__)
+WARM_UP = "service.simulations.worker:warm_up"
 
 
-class BodyLimit:
-    """Refuse request bodies over ``limit`` bytes with a 413 problem (declared or streamed)."""
-
-    def __init__(self, app: ASGIApp, limit: int) -> None:
-        self.app, self.limit = app, limit
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        declared = dict(scope.get("headers") or {}).get(b"content-length")
-        too_big = PayloadTooLarge(f"request body exceeds {self.limit} bytes").to_problem(scope.get("path"))
-        if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            await problem_response(too_big)(scope, receive, send)
-            return
-        seen = 0
-
-        async def limited() -> Message:
-            nonlocal seen
-            msg = await receive()
-            if msg["type"] == "http.request":
-                seen += len(msg.get("body", b""))
-                if seen > self.limit:
-                    # FastAPI turns other errors raised while reading a body into 400; it re-raises this one
-                    raise StarletteHTTPException(413, f"request body exceeds {self.limit} bytes")
-            return msg
-
-        await self.app(scope, limited, send)
+def _executor_factory(settings: Settings) -> ExecutorFactory:
+    if settings.dask_scheduler:
+        return dask_pool(settings.dask_scheduler, WARM_UP)
+    return partial(process_pool, warm_up=WARM_UP)
 
 
-def create_app(settings: Settings | None = None, *,
-               executor_factory: Callable[[int, str], Executor] | None = None) -> FastAPI:
-    """Build the ASGI app; the engine, sessions and worker pool are created in the lifespan."""
+def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFactory | None = None,
+               clock: Clock | None = None) -> FastAPI:
+    """Build the ASGI app; the engine, the pool and the runner are created in the lifespan.
+
+    ``executor_factory`` replaces the process pool (tests, a Dask client); ``clock`` the pool's clock of time limits.
+    """
     settings = settings or get_settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         engine = make_engine(settings.database_url)
+        prepare_schema(settings, engine)
         sessions = make_sessionmaker(engine)
-        factory = executor_factory or (dask_pool(settings.dask_scheduler) if settings.dask_scheduler
-                                       else process_pool)
-        jobs = JobManager(sessions, database_url=settings.database_url, workers=settings.workers,
-                          timeout=settings.job_timeout,
-                          attempts=settings.job_attempts, executor_factory=factory,
-                          calibration_timeout=settings.calibration_timeout)
-        runner = StudyRunner(sessions, jobs, settings)
-        app.state.settings, app.state.engine, app.state.sessions, app.state.jobs = settings, engine, sessions, jobs
-        app.state.studies = runner
-        jobs.start()
+        pool = WorkerPool(executor_factory or _executor_factory(settings), workers=settings.workers,
+                          database_url=settings.database_url, clock=clock or time.monotonic)
+        runner = JobRunner(sessions, pool, [simulation_jobs.job_kind(settings), calibration_jobs.job_kind(settings),
+                                            study_jobs.job_kind(settings)])
+        app.state.settings, app.state.engine, app.state.sessions, app.state.runner = settings, engine, sessions, runner
         runner.start()
         try:
             yield
         finally:
-            runner.stop()
-            jobs.shutdown()
             runner.shutdown()
             engine.dispose()
 
@@ -90,11 +74,8 @@ def create_app(settings: Settings | None = None, *,
         lifespan=lifespan,
     )
     add_exception_handlers(app)
-    app.include_router(simulations.router)
-    app.include_router(pulses.router)
-    app.include_router(calibrations.router)
-    app.include_router(studies.router)
-    app.include_router(misc.router)
+    for module in (simulations, pulses, calibrations, studies, presets, analysis, health):
+        app.include_router(module.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     return app
 

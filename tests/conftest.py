@@ -17,10 +17,10 @@ from fastapi.testclient import TestClient
 from sqlalchemy import text
 from sqlalchemy.engine import Engine
 
-from service.config import Settings
-from service.db import make_engine
+from service.kit.db import make_engine
+from service.kit.migrations import upgrade
+from service.kit.settings import Settings
 from service.main import create_app
-from service.migrate import upgrade
 
 ROOT = Path(__file__).resolve().parent.parent
 TABLES = ("simulation_metrics", "time_histories", "simulations", "pulse_channels", "pulses", "calibrations",
@@ -91,7 +91,9 @@ def make_client(database_url: str, clean_db: None) -> Callable[..., object]:
     @contextmanager
     def factory(**overrides: object) -> Iterator[TestClient]:
         executor_factory = overrides.pop("executor_factory", None)
-        app = create_app(settings_for(database_url, **overrides), executor_factory=executor_factory)  # type: ignore[arg-type]
+        clock = overrides.pop("clock", None)
+        app = create_app(settings_for(database_url, **overrides), executor_factory=executor_factory,  # type: ignore[arg-type]
+                         clock=clock)  # type: ignore[arg-type]
         with TestClient(app) as c:
             yield c
 
@@ -137,7 +139,7 @@ class LiveServer:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port", str(self.port),
              "--log-level", "warning"], cwd=ROOT, env=self.env, start_new_session=own_group)
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + 90  # imports and worker start-up take seconds on a busy machine
         while time.monotonic() < deadline:
             try:
                 if httpx.get(self.url + "/readyz", timeout=1).status_code == 200:

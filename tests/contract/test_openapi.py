@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, settings
 from schemathesis.checks import not_a_server_error
 from schemathesis.specs.openapi.checks import content_type_conformance, response_schema_conformance
 
-from service.config import Settings
+from service.kit.settings import Settings
 from service.main import create_app
 
 from ..conftest import LiveServer
@@ -21,7 +21,7 @@ schema = schemathesis.openapi.from_dict(create_app(Settings(environment="test"))
 
 @pytest.fixture(scope="module")
 def live_url(tmp_path_factory):
-    from service.migrate import upgrade
+    from service.kit.migrations import upgrade
 
     url = "sqlite:///" + str(tmp_path_factory.mktemp("contract") / "contract.db")
     upgrade(url)

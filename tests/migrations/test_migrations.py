@@ -9,15 +9,15 @@ from alembic import command
 from alembic.util.exc import CommandError
 from sqlalchemy import inspect
 
-from service.db import make_engine
-from service.migrate import alembic_config, head_revision
+from service.kit.db import make_engine
+from service.kit.migrations import alembic_config, head_revision
 
 
 @pytest.fixture
 def url(tmp_path):
     pg = os.environ.get("CRASHLPM_TEST_DATABASE_URL")
     if pg:
-        from service.config import Settings
+        from service.kit.settings import Settings
         return Settings(database_url=pg).database_url
     return f"sqlite:///{tmp_path}/migrations.db"
 
@@ -41,13 +41,13 @@ def test_upgrade_downgrade_roundtrip_and_no_drift(url):
     assert tables(url) - {"alembic_version"} == set()
     command.upgrade(cfg, "head")
     command.check(cfg)
-    assert head_revision() == "0003"
+    assert head_revision() == "0004"
 
 
 def test_check_detects_drift(url, monkeypatch):
     from sqlalchemy import Column, Integer, Table
 
-    from service.db import Base
+    from service.models import Base
 
     cfg = alembic_config(url)
     command.upgrade(cfg, "head")

@@ -8,7 +8,7 @@ from datetime import UTC, datetime, timedelta
 import numpy as np
 import pytest
 
-from service.schemas import PAPER_EXAMPLE, Scenario
+from service.simulations.schemas import PAPER_EXAMPLE, Scenario
 from solver import PEAK_KEYS, modal_analysis, paper_model, simulate
 
 from ..conftest import wait_done
@@ -265,11 +265,12 @@ def test_stored_metrics_are_finite(client, engine):
                                                                   "right": {"stiffness": 1.2e5}}},
                                            "impact": {"pulse": "triangular", "initial_velocity": 2.0}}])
 def test_derived_channels_equal_the_solver_to_rounding(scenario):
-    from service.simulation import expand_channels, scenario_model, stored_channels
+    from service.simulations.build import solver_model
+    from service.simulations.metrics import derivation_of, expand_channels, stored_channels
 
-    model = scenario_model(Scenario.model_validate(scenario))
+    model = solver_model(Scenario.model_validate(scenario))
     res = simulate(model, 2.0, 1e-3)
-    full = expand_channels(model, stored_channels(res))
+    full = expand_channels(stored_channels(res), derivation_of(model))
     ref = res.channels
     assert list(full) == list(ref)
     energy_scale = float(np.max(np.abs(ref["energy.external_work"]))) + res.energy.initial

@@ -106,9 +106,9 @@ def test_bad_calibrations_get_422_naming_the_field(client, nhtsa, over, pointer)
 
 
 def test_an_accepted_calibration_is_recovered_after_a_crash(make_client, nhtsa):  # noqa: F811
-    from service import calibration
-    from service.db import session_scope
-    from service.schemas import CalibrationRequest
+    from service.calibrations import service as calibration
+    from service.calibrations.schemas import CalibrationRequest
+    from service.kit.db import session_scope
 
     with make_client() as c:
         pid = upload_ev5(c, nhtsa).json()["id"]

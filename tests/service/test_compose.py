@@ -6,7 +6,7 @@ import re
 
 import yaml
 
-from service.config import Settings
+from service.kit.settings import Settings
 
 from ..conftest import ROOT
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from service.schemas import Scenario
-from service.simulation import scenario_model
+from service.simulations.build import solver_model
+from service.simulations.schemas import Scenario
 from solver import NonlinearModel, simulate, simulate_adaptive
 
 from .test_api import assert_problem, post
@@ -59,7 +59,7 @@ def test_barrier_preset_end_to_end(client):
     assert energy["max_abs_residual"] < 1e-8 * energy["initial"]
     assert done["metrics"]["events"]["count"] >= 4
     # the stored numbers are the solver's
-    res = simulate(scenario_model(Scenario.model_validate(preset)), 0.15, 1e-4)
+    res = simulate(solver_model(Scenario.model_validate(preset)), 0.15, 1e-4)
     assert im["dynamic_crush"] == pytest.approx(res.impact.dynamic_crush, rel=1e-12)
     # time series: kinematics, element states and the plastic energy, JSON and CSV
     ts = client.get(f"/v1/simulations/{done['id']}/timeseries",
@@ -88,7 +88,7 @@ def test_camry_preset_reproduces_the_test_it_was_derived_from(client):
 
 def test_free_topology_with_crush_and_contacts_matches_the_adaptive_integrator(client):
     done = run(client, KAMAL)
-    model = scenario_model(Scenario.model_validate(KAMAL))
+    model = solver_model(Scenario.model_validate(KAMAL))
     assert isinstance(model, NonlinearModel)
     ref = simulate_adaptive(model, 0.2, 0.0005)
     assert done["metrics"]["impact"]["dynamic_crush"] == pytest.approx(ref.dynamic_crush, rel=1e-8)
@@ -107,7 +107,7 @@ def test_free_linear_topology_under_a_force_pulse(client):
             "simulation": {"end_time": 1.0, "output_interval": 0.001}}
     done = run(client, body)
     # static limit under a long pulse would be F/k; here check against the solver directly
-    res = simulate(scenario_model(Scenario.model_validate(body)), 1.0, 0.001)
+    res = simulate(solver_model(Scenario.model_validate(body)), 1.0, 0.001)
     assert done["metrics"]["b"]["max_displacement"] == pytest.approx(res.peaks.max["b.displacement"].value,
                                                                       rel=1e-12)
     assert "impact" not in done["metrics"]
@@ -163,7 +163,7 @@ def test_bad_free_models_get_422_naming_the_field(client, body, pointer):
 
 
 def test_the_documented_barrier_example_runs(client):
-    from service.schemas import BARRIER_EXAMPLE
+    from service.simulations.schemas import BARRIER_EXAMPLE
 
     done = run(client, BARRIER_EXAMPLE)
     assert 0.5 < done["metrics"]["impact"]["dynamic_crush"] < 0.8

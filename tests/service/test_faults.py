@@ -12,12 +12,15 @@ import pytest
 from sqlalchemy import text
 
 from ..conftest import LiveServer, poll, wait_done
-from .faulty import DelayingPool
+from .faulty import DelayingPool, ManualClock
 
 
 def worker_pids(client) -> list[int]:
-    ex = client.app.state.jobs._executor
-    return list((getattr(ex, "_processes", None) or {}).keys())
+    return client.app.state.runner.pool.worker_pids()
+
+
+def in_flight(client, n):
+    return poll(lambda: client.app.state.runner.pool.tasks_running() >= n)
 
 
 def wait_state(client, sim_id, state):
@@ -37,7 +40,7 @@ def test_worker_killed_mid_job_is_retried_once_and_breaks_no_other_job(make_clie
         assert wait_done(client, other, timeout=30)["state"] == "succeeded"
         later = client.post("/v1/simulations", json={"name": "later"}, params={"wait": "true"}).json()
         assert later["state"] == "succeeded"
-        assert client.app.state.jobs.rebuilds >= 1
+        assert client.app.state.runner.pool.rebuilds >= 1
         assert client.get("/readyz").status_code == 200
     with engine.connect() as conn:
         attempts = conn.execute(text("SELECT attempts FROM simulations WHERE id = :i"), {"i": victim}).scalar()
@@ -57,6 +60,7 @@ def test_worker_killed_on_every_attempt_fails_with_a_problem(make_client, engine
         sim = client.post("/v1/simulations", json={"name": "slow"}).json()["id"]
         for attempt in (1, 2):
             assert running_attempt(engine, sim, attempt)
+            assert in_flight(client, 1) and poll(lambda: bool(worker_pids(client)))
             time.sleep(0.3)
             for pid in worker_pids(client):
                 os.kill(pid, signal.SIGKILL)
@@ -68,12 +72,15 @@ def test_worker_killed_on_every_attempt_fails_with_a_problem(make_client, engine
 
 
 def test_stuck_job_hits_the_time_limit(make_client):
-    with make_client(workers=2, job_timeout=0.5, executor_factory=DelayingPool) as client:
+    # the time limit runs on a clock the test moves: no real solve comes near it, however busy the machine
+    clock = ManualClock()
+    with make_client(workers=2, job_timeout=0.5, executor_factory=DelayingPool, clock=clock) as client:
         stuck = client.post("/v1/simulations", json={"name": "stuck"}).json()["id"]
-        t0 = time.monotonic()
+        assert in_flight(client, 1)
+        clock.advance(0.6)
         done = wait_done(client, stuck, timeout=20)
         assert done["state"] == "failed" and done["error"]["type"].endswith("job-timeout")
-        assert time.monotonic() - t0 < 10
+        assert done["error"]["detail"] == "the job exceeded its 0.5 s limit"
         ok = client.post("/v1/simulations", json={"name": "fine"}, params={"wait": "true"}).json()
         assert ok["state"] == "succeeded"
 
@@ -159,11 +166,15 @@ def test_graceful_stop_keeps_queued_jobs_for_the_next_start(database_url, clean_
 
 
 def test_a_timeout_kill_does_not_charge_the_jobs_beside_it(make_client, engine):
-    with make_client(workers=2, job_timeout=2.0, executor_factory=DelayingPool) as client:
+    clock = ManualClock()
+    with make_client(workers=2, job_timeout=2.0, executor_factory=DelayingPool, clock=clock) as client:
         stuck = client.post("/v1/simulations", json={"name": "stuck"}).json()["id"]
-        time.sleep(1.0)
+        assert in_flight(client, 1)
+        clock.advance(1.0)
         bystander = client.post("/v1/simulations", json={"name": "medium",
                                                          "impact": {"peak_force": 5e4}}).json()["id"]
+        assert in_flight(client, 2)
+        clock.advance(1.5)  # past the stuck job's limit, not the bystander's: the kill takes both
         assert wait_done(client, stuck, timeout=20)["error"]["type"].endswith("job-timeout")
         assert wait_done(client, bystander, timeout=20)["state"] == "succeeded"
     with engine.connect() as conn:

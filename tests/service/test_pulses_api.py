@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from service.pulses import mean_of  # noqa: F401  (import check of the service module)
+from service.pulses.service import mean_of  # noqa: F401  (import check of the service module)
 from solver import G0, remove_bias, severity
 
 from ..nhtsa import DATA

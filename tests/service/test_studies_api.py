@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+import os
+import signal
 import time
 
 import numpy as np
@@ -285,7 +287,7 @@ def test_an_interrupted_study_resumes_after_a_restart(database_url, clean_db):
 def test_dask_backend_gives_the_same_rows_as_the_local_pool(make_client):
     import distributed
 
-    from service.jobs import dask_pool
+    from service.kit.pool import dask_pool
 
     body = {"kind": "sample", "preset": "paper-2026", "n": 600, "seed": 11, "sampler": "halton",
             "metrics": ["chassis.max_displacement", "crash_box_left.min_acceleration"],
@@ -306,7 +308,7 @@ def test_dask_backend_gives_the_same_rows_as_the_local_pool(make_client):
 
 
 def test_summary_in_bounded_column_groups_matches_numpy(client, monkeypatch):
-    from service import studies as stu
+    from service.studies import summary as stu
 
     monkeypatch.setattr(stu, "SUMMARY_FLOATS", 50)  # one metric column at a time for 200 rows
     assert stu.column_groups(200, 3) == [[0], [1], [2]]
@@ -374,14 +376,13 @@ def test_best_rows_of_an_optimisation_are_feasible(client):
 
 
 def test_a_study_survives_its_pool_being_killed_and_simulations_still_run(make_client):
-    from service.jobs import _kill_workers
-
     with make_client(study_chunk_rows=512) as c:
         body = {"kind": "sample", "preset": "paper-2026", "n": 20_000, "metrics": ["chassis.max_displacement"],
                 "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
         sid = post(c, body)["id"]
         assert poll(lambda: c.get(f"/v1/studies/{sid}").json()["progress"]["done"] >= 1024, timeout=60)
-        _kill_workers(c.app.state.jobs._executor)  # every worker dies mid-chunk
+        for pid in c.app.state.runner.pool.worker_pids():  # every worker dies mid-chunk
+            os.kill(pid, signal.SIGKILL)
         sim = c.post("/v1/simulations", json={"name": "after-the-crash"}).json()
         done = wait_study(c, sid)
         assert done["state"] == "succeeded" and done["progress"]["done"] == 20_000, done
@@ -389,9 +390,10 @@ def test_a_study_survives_its_pool_being_killed_and_simulations_still_run(make_c
 
 
 def test_a_study_that_keeps_killing_the_service_is_failed_not_resumed_forever(make_client):
-    from service import studies as stu
-    from service.db import session_scope
-    from service.schemas import StudyRequest
+    from service.kit.db import session_scope
+    from service.studies import service as stu
+    from service.studies.driver import MAX_STARTS
+    from service.studies.schemas import StudyRequest
 
     body = {"kind": "sample", "preset": "paper-2026", "n": 100, "metrics": ["chassis.max_displacement"],
             "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
@@ -399,7 +401,7 @@ def test_a_study_that_keeps_killing_the_service_is_failed_not_resumed_forever(ma
         state = c.app.state
         with session_scope(state.sessions) as s:
             row = stu.create(session=s, settings=state.settings, req=StudyRequest.model_validate(body))
-            row.attempts, sid = stu.MAX_STARTS, row.id  # as if the service had died that often running it
+            row.attempts, sid = MAX_STARTS, row.id  # as if the service had died that often running it
     with make_client() as c:
         done = wait_study(c, sid)
         assert done["state"] == "failed" and done["error"]["type"].endswith("/interrupted"), done

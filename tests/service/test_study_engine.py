@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from service import study as st
-from service.schemas import StudyRequest
+from service.studies.analysis import sobol_indices
+from service.studies.design import Space, design_chunks, design_size, saltelli_rows
+from service.studies.optimisation import optimise
+from service.studies.schemas import StudyRequest
 
 ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
 
@@ -31,11 +33,11 @@ def request(**kw: object) -> StudyRequest:
 
 def test_sobol_indices_of_ishigami_match_closed_form():
     req = request(n=4096, seed=3)
-    space = st.Space.of(req)
-    X = st.saltelli_rows(space, 4096, seed=3)
+    space = Space.of(req)
+    X = saltelli_rows(space, 4096, seed=3)
     assert X.shape == (4096 * 5, 3)
     y = np.sin(X[:, 0]) + ISHIGAMI_A * np.sin(X[:, 1]) ** 2 + ISHIGAMI_B * X[:, 2] ** 4 * np.sin(X[:, 0])
-    out = st.sobol_indices(space, 4096, ("f.value",), y[:, None], np.ones(y.size, bool), seed=3)["f.value"]
+    out = sobol_indices(space, 4096, ("f.value",), y[:, None], np.ones(y.size, bool), seed=3)["f.value"]
     s1, st_ = ishigami_truth()
     for i, p in enumerate(space.paths):
         # each estimate inside its 95 % interval (widened by 1.5 for the few-percent chance of a miss)
@@ -47,7 +49,7 @@ def test_sobol_indices_of_ishigami_match_closed_form():
 def test_log_scale_maps_the_unit_cube_log_uniformly():
     req = StudyRequest.model_validate({"kind": "sample", "preset": "paper-2026", "n": 4, "parameters": [
         {"path": "a.b", "lower": 1e3, "upper": 1e5, "scale": "log"}, {"path": "c.d", "lower": -1, "upper": 1}]})
-    space = st.Space.of(req)
+    space = Space.of(req)
     X = space.from_unit(np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]]))
     np.testing.assert_allclose(X, [[1e3, -1], [1e4, 0], [1e5, 1]], rtol=1e-12)
     np.testing.assert_allclose(space.to_unit(X), [[0, 0], [0.5, 0.5], [1, 1]], atol=1e-12)
@@ -58,9 +60,9 @@ def test_sample_designs_are_deterministic_in_bounds_and_chunk_independent(sample
     body = {"kind": "sample", "preset": "paper-2026", "n": 1000, "sampler": sampler, "seed": 7, "parameters": [
         {"path": "a.b", "lower": 2.0, "upper": 5.0}, {"path": "c.d", "lower": 1e-3, "upper": 1.0, "scale": "log"}]}
     req = StudyRequest.model_validate(body)
-    space = st.Space.of(req)
-    whole = np.vstack(list(st.design_chunks(req, space, np.zeros(2), 1000)))
-    again = np.vstack(list(st.design_chunks(req, space, np.zeros(2), 64)))
+    space = Space.of(req)
+    whole = np.vstack(list(design_chunks(req, space, np.zeros(2), 1000)))
+    again = np.vstack(list(design_chunks(req, space, np.zeros(2), 64)))
     np.testing.assert_array_equal(whole, again)
     assert whole.shape == (1000, 2)
     assert np.all((whole >= space.lower) & (whole <= space.upper))
@@ -73,10 +75,10 @@ def test_sample_designs_are_deterministic_in_bounds_and_chunk_independent(sample
 def test_grid_is_the_full_factorial_in_order():
     req = StudyRequest.model_validate({"kind": "grid", "preset": "paper-2026", "parameters": [
         {"path": "a.b", "values": [1, 2, 3]}, {"path": "c.d", "values": [10, 20]}]})
-    space = st.Space.of(req)
-    rows = np.vstack(list(st.design_chunks(req, space, np.zeros(2), 4)))
+    space = Space.of(req)
+    rows = np.vstack(list(design_chunks(req, space, np.zeros(2), 4)))
     np.testing.assert_array_equal(rows, [[1, 10], [1, 20], [2, 10], [2, 20], [3, 10], [3, 20]])
-    assert st.design_size(req) == 6
+    assert design_size(req) == 6
 
 
 def analytic(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +94,7 @@ def test_optimiser_finds_the_constrained_optimum_of_an_analytic_problem():
         "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
         "objective": {"metric": "f.value"}, "constraints": [{"metric": "g.value", "op": "<=", "value": 2.0}]})
     seen: list[int] = []
-    out = st.optimise(req, st.Space.of(req), ("f.value", "g.value"), analytic,
+    out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic,
                       lambda X, Y, ok: seen.append(X.shape[0]), lambda: False)
     assert out["feasible"]
     x = out["optimum"]["parameters"]
@@ -109,7 +111,7 @@ def test_inverse_targets_are_hit_by_the_polish():
         "kind": "optimize", "preset": "paper-2026", "seed": 1, "max_iterations": 30,
         "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
         "targets": [{"metric": "f.value", "value": 1.25}, {"metric": "g.value", "value": 2.0}]})
-    out = st.optimise(req, st.Space.of(req), ("f.value", "g.value"), analytic, lambda *a: None, lambda: False)
+    out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic, lambda *a: None, lambda: False)
     for t in out["targets"]:
         assert abs(t["relative_error"]) < 1e-7, t
     x, y = out["optimum"]["parameters"]["a.x"], out["optimum"]["parameters"]["a.y"]
@@ -122,6 +124,6 @@ def test_cancelled_optimisation_reports_its_best_so_far():
                                                                    {"path": "a.y", "lower": -3, "upper": 3}],
         "objective": {"metric": "f.value"}})
     calls = []
-    out = st.optimise(req, st.Space.of(req), ("f.value", "g.value"), analytic, lambda *a: calls.append(1),
+    out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic, lambda *a: calls.append(1),
                       lambda: len(calls) >= 3)
     assert out["status"] == "cancelled" and len(calls) == 3 and "optimum" in out

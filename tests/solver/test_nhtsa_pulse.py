@@ -7,7 +7,7 @@ The data is the copy in ``tests/data/nhtsa-10146/`` (public domain, as in ``../s
 
 The channels are read by a small EV5 reader written here (the solver does not depend on the service), and
 processed as ``GET /v1/pulses/{id}/metrics?mean=true`` does: values in g times G0, the mean sample by sample
-(``service.pulses.mean_of``), the pre-impact mean (t < 0) removed from each series, the default filter classes.
+(``service.pulses.service.mean_of``), the pre-impact mean (t < 0) removed from each series, the default filter classes.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ def test_10146():
             t = tc
         np.testing.assert_array_equal(tc, t)
         series[ch] = y * G0
-    series["mean"] = np.mean([series[c] for c in CHANNELS], axis=0)  # as service.pulses.mean_of
+    series["mean"] = np.mean([series[c] for c in CHANNELS], axis=0)  # as service.pulses.service.mean_of
     return {"t": t, "series": series, "v0": speed_kmh / 3.6, "rows": rows}
 
 

@@ -1,0 +1,1 @@
+"""Analysis of a scenario's model without a simulation (modal properties)."""

@@ -1,0 +1,1 @@
+"""Calibrations: fitting scenario parameters to a stored pulse."""

@@ -1,0 +1,1 @@
+"""What the domains share: settings, database, problems, paging, the codec, and the job runner with its pool."""

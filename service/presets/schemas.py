@@ -1,0 +1,15 @@
+"""A named scenario."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel
+
+from ..simulations.schemas import Scenario
+
+
+class Preset(BaseModel):
+    """A named scenario."""
+
+    name: str
+    description: str
+    scenario: Scenario

@@ -1,0 +1,1 @@
+"""Measured crash pulses: uploads, storage and crash-severity metrics."""

@@ -1,0 +1,1 @@
+"""Simulations: the scenario schema, its map to solver parameters, jobs, metrics and histories."""

@@ -1,0 +1,1 @@
+"""Design studies: designs, vectorised evaluation, sensitivity, optimisation, the stored row table."""
