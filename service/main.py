@@ -16,8 +16,8 @@ from .calibrations import routes as calibrations
 from .calibrations import service as calibration_jobs
 from .health import routes as health
 from .kit.db import make_engine, make_sessionmaker
-from .kit.http import BodyLimit
-from .kit.migrations import prepare_schema
+from .kit.http import BodyLimit, StartupRefusal
+from .kit.migrations import SchemaOutdated, prepare_schema
 from .kit.pool import Clock, ExecutorFactory, WorkerPool, dask_pool, process_pool
 from .kit.problems import FastJSON, add_exception_handlers
 from .kit.runner import JobRunner
@@ -50,7 +50,12 @@ def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFa
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         engine = make_engine(settings.database_url)
-        prepare_schema(settings, engine)
+        try:
+            prepare_schema(settings, engine)
+        except SchemaOutdated as exc:
+            app.state.refusal = f"crashlpm refuses to start: {exc}"
+            engine.dispose()
+            raise
         sessions = make_sessionmaker(engine)
         pool = WorkerPool(executor_factory or _executor_factory(settings), workers=settings.workers,
                           database_url=settings.database_url, clock=clock or time.monotonic)
@@ -77,6 +82,7 @@ def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFa
     for module in (simulations, pulses, calibrations, studies, presets, analysis, health):
         app.include_router(module.router)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(StartupRefusal)
     return app
 
 

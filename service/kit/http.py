@@ -46,3 +46,24 @@ class BodyLimit:
             return msg
 
         await self.app(scope, limited, send)
+
+
+class StartupRefusal:
+    """Report a start-up the app refuses (``app.state.refusal``, e.g. an outdated schema) as its one line, not a
+    traceback: the server logs the ``lifespan.startup.failed`` message and exits."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "lifespan":
+            await self.app(scope, receive, send)
+            return
+
+        async def short(message: Message) -> None:
+            refusal = getattr(scope["app"].state, "refusal", None)
+            if message["type"] == "lifespan.startup.failed" and refusal:
+                message = {**message, "message": refusal}
+            await send(message)
+
+        await self.app(scope, receive, short)

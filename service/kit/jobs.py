@@ -6,7 +6,7 @@ import enum
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, Integer, String, and_, or_, select, update
+from sqlalchemy import JSON, DateTime, Integer, String, and_, func, or_, select, update
 from sqlalchemy.orm import Mapped, Session, mapped_column
 
 
@@ -52,9 +52,10 @@ def claim(*, session: Session, table: JobTable, job_id: str, now: datetime) -> J
     wound up stays cancelled; None if it is gone or finished."""
     res = session.execute(
         update(table).where(table.id == job_id, table.state.in_(UNFINISHED))
-        .values(state=JobState.running, updated_at=now, attempts=table.attempts + 1))
+        .values(state=JobState.running, updated_at=now, attempts=table.attempts + 1,
+                started_at=func.coalesce(table.started_at, now))
+        .execution_options(synchronize_session=False))
     if res.rowcount:  # type: ignore[attr-defined]
-        session.execute(update(table).where(table.id == job_id, table.started_at.is_(None)).values(started_at=now))
         return JobState.running
     row = session.execute(select(table.state, table.finished_at).where(table.id == job_id)).first()
     return JobState.cancelled if row is not None and row[0] == JobState.cancelled and row[1] is None else None
