@@ -15,7 +15,7 @@ from .analysis import routes as analysis
 from .calibrations import routes as calibrations
 from .calibrations import service as calibration_jobs
 from .health import routes as health
-from .kit.db import make_engine, make_sessionmaker
+from .kit.db import Checkpointer, make_engine, make_sessionmaker
 from .kit.http import BodyLimit, StartupRefusal
 from .kit.migrations import SchemaOutdated, prepare_schema
 from .kit.pool import Clock, ExecutorFactory, WorkerPool, dask_pool, process_pool
@@ -62,11 +62,14 @@ def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFa
         runner = JobRunner(sessions, pool, [simulation_jobs.job_kind(settings), calibration_jobs.job_kind(settings),
                                             study_jobs.job_kind(settings)])
         app.state.settings, app.state.engine, app.state.sessions, app.state.runner = settings, engine, sessions, runner
+        checkpointer = Checkpointer(engine)
+        checkpointer.start()
         runner.start()
         try:
             yield
         finally:
             runner.shutdown()
+            checkpointer.stop()
             engine.dispose()
 
     app = FastAPI(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import logging
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime
@@ -12,6 +14,7 @@ from sqlalchemy import MetaData, create_engine, event
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
 
+log = logging.getLogger(__name__)
 NAMING = {
     "ix": "ix_%(column_0_label)s",
     "uq": "uq_%(table_name)s_%(column_0_name)s",
@@ -39,6 +42,9 @@ class Base(DeclarativeBase):
     metadata = MetaData(naming_convention=NAMING)
 
 
+WAL_PAGES = 4096  # SQLite's own checkpoint as a backstop, at 16 MB of WAL; the app checkpoints in the background
+
+
 def make_engine(url: str, **kwargs: Any) -> Engine:
     """An engine for ``url``; SQLite files get WAL mode, a busy timeout and their folder created."""
     if url.startswith("sqlite"):
@@ -54,6 +60,7 @@ def make_engine(url: str, **kwargs: Any) -> Engine:
             cur.execute("PRAGMA synchronous=NORMAL")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=30000")
+            cur.execute(f"PRAGMA wal_autocheckpoint={WAL_PAGES}")
             cur.close()
 
         return engine
@@ -77,3 +84,35 @@ def session_scope(factory: sessionmaker[Session]) -> Iterator[Session]:
         raise
     finally:
         session.close()
+
+
+class Checkpointer:
+    """Copies SQLite's write-ahead log into the database every ``period`` seconds, in a thread of its own, so that
+    no commit of a request or a worker pays for it (a passive checkpoint: it never waits for a reader)."""
+
+    def __init__(self, engine: Engine, period: float = 1.0) -> None:
+        self.engine, self.period = engine, period
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="crashlpm-checkpoint", daemon=True)
+
+    def start(self) -> None:
+        """Start checkpointing (SQLite only; a no-op elsewhere)."""
+        if self.engine.dialect.name == "sqlite":
+            self._thread.start()
+
+    def stop(self) -> None:
+        """Stop, after a last checkpoint."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+
+    def _run(self) -> None:
+        while True:
+            stopping = self._stop.wait(self.period)
+            try:
+                with self.engine.connect() as conn:
+                    conn.exec_driver_sql("PRAGMA wal_checkpoint(PASSIVE)")
+            except Exception:  # a busy or unreachable database: the next round tries again
+                log.debug("checkpoint failed", exc_info=True)
+            if stopping:
+                return
