@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -133,9 +134,11 @@ class LiveServer:
         self.url = f"http://127.0.0.1:{self.port}"
         self.env = {**os.environ, "CRASHLPM_DATABASE_URL": database_url, "CRASHLPM_ENVIRONMENT": "test", **env}
         self.proc: subprocess.Popen[bytes] | None = None
+        self.group = False
 
     def start(self, *, own_group: bool = False) -> LiveServer:
         """Start and wait for /readyz; ``own_group`` puts server and workers in a process group of their own."""
+        self.group = own_group
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port", str(self.port),
              "--log-level", "warning"], cwd=ROOT, env=self.env, start_new_session=own_group)
@@ -147,11 +150,15 @@ class LiveServer:
             except httpx.HTTPError:
                 pass
             time.sleep(0.1)
+        self.kill()  # not left running behind the failure
         raise RuntimeError("server did not become ready")
 
     def kill(self) -> None:
         if self.proc is not None:
-            self.proc.kill()
+            if self.group:
+                os.killpg(self.proc.pid, signal.SIGKILL)  # the workers too
+            else:
+                self.proc.kill()
             self.proc.wait(10)
             self.proc = None
 
