@@ -26,6 +26,8 @@ from solver import (
 )
 from solver._batch import _scenario
 
+from ..accuracy import BATCH, assert_not_above, assert_not_below
+
 KINDS = ["half_sine", "haversine", "triangular", "rectangular"]
 
 
@@ -506,7 +508,10 @@ def test_batch_finds_two_turns_in_the_first_step_after_a_fast_mode_dies():
     sampled = float(dense.displacement[1].max())
     assert sampled > m.x0[1] + 8e-6
     bp = batch_peaks(m, end_time=end, channels=["b1.displacement"], extrema=["max"])
-    assert sampled - 1e-12 * abs(sampled) <= bp.max[0, 0] <= sampled + 1e-9 * abs(sampled)
+    scale = float(np.max(np.abs(dense.displacement[1])))
+    # the batch peak may be below a sampled value by up to its accuracy (the AMD failure: 2.9e-12 of it)
+    assert_not_below(bp.max[0, 0], sampled, scale, BATCH, what="batch maximum against the 1 us samples")
+    assert_not_above(bp.max[0, 0], sampled, scale, BATCH, what="batch maximum against the 1 us samples")
     assert bp.t_max[0, 0] == pytest.approx(float(dense.t[np.argmax(dense.displacement[1])]), abs=2e-6)
 
 
