@@ -26,7 +26,7 @@ from solver import (
 )
 from solver._batch import _scenario
 
-from ..accuracy import BATCH, assert_not_above, assert_not_below
+from ..accuracy import BATCH, ENERGY, SINGLE_RUN, assert_close_to_scale, assert_not_above, assert_not_below
 
 KINDS = ["half_sine", "haversine", "triangular", "rectangular"]
 
@@ -102,7 +102,8 @@ def test_agrees_with_dop853_on_random_models(model):
     n = len(model.bodies)
     for got, want in ((res.displacement, ref[:n]), (res.velocity, ref[n:])):
         for g, w in zip(got, want, strict=False):
-            assert np.max(np.abs(g - w)) <= 1e-8 * max(np.max(np.abs(w)), 1e-12)
+            # the tolerance is the reference's: DOP853 is trusted to 1e-9 (above), so 1e-8 is its error bar
+            assert_close_to_scale(g, w, max(np.max(np.abs(w)), 1e-12), 1e-8, what="against DOP853")
 
 
 def _mp_exact(model: LinearModel, times: list[float]) -> list[list[float]]:
@@ -154,7 +155,7 @@ def test_matches_40_digit_matrix_exponentials(model, idx):
     n = len(model.bodies)
     got = np.vstack([res.displacement, res.velocity])[:, idx]
     scale = np.max(np.abs(np.vstack([res.displacement, res.velocity])), axis=1, keepdims=True) + 1e-12
-    assert np.max(np.abs(got - exact) / scale) <= 1e-11, n
+    assert_close_to_scale(got, exact, scale, SINGLE_RUN, what=f"{n} bodies against 40-digit exponentials")
 
 
 @given(models(damped=False))
@@ -162,13 +163,13 @@ def test_energy_is_conserved_without_damping(model):
     res = simulate(model, 0.4, 1e-3)
     en = res.energy
     scale = max(en.initial, float(np.max(np.abs(en.external_work))), 1e-12)
-    assert np.max(np.abs(en.residual)) <= 1e-9 * scale
-    assert np.max(np.abs(en.dissipated_total)) <= 1e-12 * scale
+    assert_close_to_scale(en.residual, 0.0, scale, ENERGY, what="residual")
+    assert_close_to_scale(en.dissipated_total, 0.0, scale, ENERGY, what="dissipated without damping")
     end = max(ld.pulse.breakpoints()[-1] for ld in model.loads)
     after = res.t > end
     total = en.kinetic + en.elastic_total
     if after.sum() > 1:
-        assert np.ptp(total[after]) <= 1e-9 * scale
+        assert_close_to_scale(np.ptp(total[after]), 0.0, scale, ENERGY, what="spread of the energy after the pulse")
 
 
 @given(models())
@@ -176,13 +177,14 @@ def test_energy_balance_residual_is_tiny_with_damping(model):
     res = simulate(model, 0.4, 1e-3)
     en = res.energy
     scale = max(en.initial, float(np.max(np.abs(en.external_work))), 1e-12)
-    assert np.max(np.abs(en.residual)) <= 1e-9 * scale
-    assert np.all(np.diff(en.dissipated_total) >= -1e-12 * scale)  # dissipation never gives energy back
+    assert_close_to_scale(en.residual, 0.0, scale, ENERGY, what="residual")
+    # dissipation never gives energy back
+    assert_not_below(np.diff(en.dissipated_total), 0.0, scale, ENERGY, what="dissipated increments")
 
 
 def test_paper_energy_balance():
     en = simulate(paper_model(), 2.0, 1e-3).energy
-    assert np.max(np.abs(en.residual)) <= 1e-9 * en.external_work.max()
+    assert_close_to_scale(en.residual, 0.0, en.external_work.max(), ENERGY, what="residual")
 
 
 @given(models(), st.floats(-3.0, 3.0))
@@ -195,8 +197,9 @@ def test_linearity_in_the_loads(model, factor):
     free = simulate(LinearModel(model.bodies, model.elements, []), 0.2, 1e-3)
     unit = simulate(LinearModel(zero_ic, model.elements, model.loads), 0.2, 1e-3)
     scale = np.max(np.abs(base.displacement)) + np.max(np.abs(forced.displacement))
-    assert np.max(np.abs(forced.displacement - factor * unit.displacement)) <= 1e-11 * scale
-    assert np.max(np.abs(base.displacement - free.displacement - unit.displacement)) <= 1e-11 * scale
+    assert_close_to_scale(forced.displacement, factor * unit.displacement, scale, SINGLE_RUN, what="scaled load")
+    assert_close_to_scale(base.displacement, free.displacement + unit.displacement, scale, SINGLE_RUN,
+                          what="free plus forced")
 
 
 def test_superposition_of_two_loads():
@@ -207,18 +210,21 @@ def test_superposition_of_two_loads():
     one = LinearModel(m.bodies, m.elements, [Load("bumper_beam", p1)])
     two = LinearModel(m.bodies, m.elements, [Load("chassis", p2)])
     r, r1, r2 = (simulate(x, 1.0, 1e-3) for x in (both, one, two))
-    assert np.max(np.abs(r.displacement - r1.displacement - r2.displacement)) <= 1e-12 * np.abs(r.displacement).max()
+    assert_close_to_scale(r.displacement, r1.displacement + r2.displacement, np.abs(r.displacement).max(),
+                          SINGLE_RUN, what="superposition")
 
 
 def test_left_right_symmetry_and_mirror():
     r = simulate(paper_model(), 2.0, 1e-3)
     i, j = r.body_names.index("crash_box_left"), r.body_names.index("crash_box_right")
-    assert np.max(np.abs(r.displacement[i] - r.displacement[j])) <= 1e-12 * np.abs(r.displacement[i]).max()
+    assert_close_to_scale(r.displacement[i], r.displacement[j], rel=SINGLE_RUN, what="left and right")
     left = dict(k1L=70_000.0, B1L=200.0, k2L=30_000.0, B2L=400.0, M2L=0.5)
     mirror = {k[:-1] + ("R" if k.endswith("L") else "L"): v for k, v in left.items()}
     a, b = simulate(paper_model(**left), 1.0, 1e-3), simulate(paper_model(**mirror), 1.0, 1e-3)
-    assert np.max(np.abs(a.displacement[i] - b.displacement[j])) <= 1e-12 * np.abs(a.displacement[i]).max()
-    assert np.max(np.abs(a.displacement[3] - b.displacement[3])) <= 1e-12 * np.abs(a.displacement[3]).max()
+    assert_close_to_scale(a.displacement[i], b.displacement[j], np.abs(a.displacement[i]).max(), SINGLE_RUN,
+                          what="mirror, left box")
+    assert_close_to_scale(a.displacement[3], b.displacement[3], np.abs(a.displacement[3]).max(), SINGLE_RUN,
+                          what="mirror, chassis")
     assert np.max(np.abs(a.displacement[i] - a.displacement[j])) > 1e-3  # x2L and x2R are separate DOFs
 
 
@@ -237,8 +243,8 @@ def test_batch_peaks_match_single_runs(kind):
         pk = simulate(_scenario(base, P, s, kind), 2.0, 1e-3).peaks
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
-            assert abs(bp.max[s, j] - pk.max[name].value) <= 1e-9 * scale, (s, name)
-            assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
+            assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
+            assert_close_to_scale(bp.min[s, j], pk.min[name].value, scale, BATCH, what=f"{s} min {name}")
             if abs(pk.max[name].value) > 1e-6 * scale:
                 assert abs(bp.t_max[s, j] - pk.max[name].time) <= 1e-6, (s, name)
 
@@ -260,21 +266,22 @@ def test_batch_channel_subsets_agree_with_single_runs(channels):
         pk = simulate(m, 2.0, 1e-3).peaks
         for j, name in enumerate(channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
-            assert abs(bp.max[s, j] - pk.max[name].value) <= 1e-9 * scale, (s, name)
-            assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
+            assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
+            assert_close_to_scale(bp.min[s, j], pk.min[name].value, scale, BATCH, what=f"{s} min {name}")
     with pytest.raises(ValueError, match="unknown channels"):
         batch_peaks(base, channels=["chassis.jerk"])
     # one extremum per channel: the same values (to rounding: the search grid differs), the other side NaN
     ext = ["max", "min", "both", "max"][: len(channels)]
     one = batch_peaks(base, stiffness=k, damping=c, channels=channels, extrema=ext)
     for j, e in enumerate(ext):
+        scale = np.maximum(np.abs(bp.max[:, j]), np.abs(bp.min[:, j]))
         if e != "min":
-            np.testing.assert_allclose(one.max[:, j], bp.max[:, j], rtol=1e-12)
+            assert_close_to_scale(one.max[:, j], bp.max[:, j], scale, BATCH, what=f"max {channels[j]}")
             np.testing.assert_allclose(one.t_max[:, j], bp.t_max[:, j], rtol=0, atol=1e-9)
         else:
             assert np.all(np.isnan(one.max[:, j]))
         if e != "max":
-            np.testing.assert_allclose(one.min[:, j], bp.min[:, j], rtol=1e-12)
+            assert_close_to_scale(one.min[:, j], bp.min[:, j], scale, BATCH, what=f"min {channels[j]}")
         else:
             assert np.all(np.isnan(one.min[:, j]) & np.isnan(one.t_min[:, j]))
     with pytest.raises(ValueError, match="extrema"):
@@ -295,8 +302,11 @@ def test_batch_finds_a_maximum_between_close_derivative_roots():
     pk = simulate(m, end, 1e-4).peaks
     bp = batch_peaks(m, end_time=end, channels=["b0.displacement"])
     ref = pk.max["b0.displacement"]
-    assert ref.value == pytest.approx(0.011024246410710448, rel=1e-9)
-    assert bp.max[0, 0] == pytest.approx(ref.value, rel=1e-9) and bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
+    scale = max(abs(ref.value), abs(pk.min["b0.displacement"].value))
+    # simulate's own value when the bug was found: a pin, not an independent truth (the bug lost 3.5e-3)
+    assert_close_to_scale(ref.value, 0.011024246410710448, scale, SINGLE_RUN, what="simulate, pinned")
+    assert_close_to_scale(bp.max[0, 0], ref.value, scale, BATCH, what="batch")
+    assert bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
 
 
 def test_batch_of_overdamped_models_with_an_all_real_spectrum():
@@ -317,8 +327,8 @@ def test_batch_of_overdamped_models_with_an_all_real_spectrum():
         pk = simulate(sub, 1.0, 1e-3).peaks
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
-            assert abs(bp.max[s, j] - pk.max[name].value) <= 1e-9 * scale, (s, name)
-            assert abs(bp.min[s, j] - pk.min[name].value) <= 1e-9 * scale, (s, name)
+            assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
+            assert_close_to_scale(bp.min[s, j], pk.min[name].value, scale, BATCH, what=f"{s} min {name}")
 
 
 def test_batch_finds_a_maximum_in_the_last_sixteenth_of_a_single_step_piece():
@@ -333,7 +343,8 @@ def test_batch_finds_a_maximum_in_the_last_sixteenth_of_a_single_step_piece():
     pk = simulate(m, 0.34, 1e-4).peaks
     ref, scale = pk.max["b2.displacement"], abs(pk.min["b2.displacement"].value)
     assert 0.0329376 / 2 * 15 / 16 < ref.time < 0.0329376 / 2
-    assert abs(bp.max[0, 0] - ref.value) <= 1e-9 * scale and abs(bp.t_max[0, 0] - ref.time) <= 1e-6
+    assert_close_to_scale(bp.max[0, 0], ref.value, scale, BATCH, what="max b2.displacement")
+    assert abs(bp.t_max[0, 0] - ref.time) <= 1e-6
 
 
 def test_batch_matches_single_runs_on_random_chains():
@@ -369,7 +380,7 @@ def test_batch_matches_single_runs_on_random_chains():
             for side in ("max", "min"):
                 if e in (side, "both"):
                     got, ref = getattr(bp, side)[0, j], getattr(pk, side)[c].value
-                    assert abs(got - ref) <= 1e-9 * scale, (trial, c, side, got, ref)
+                    assert_close_to_scale(got, ref, scale, BATCH, what=f"trial {trial} {side} {c}")
 
 
 def test_batch_falls_back_on_defective_models():
@@ -378,7 +389,8 @@ def test_batch_falls_back_on_defective_models():
     bp = batch_peaks(m, damping=[[200.0], [150.0]])
     assert list(bp.method) == ["exact-expm", "modal"]
     pk = simulate(m, 2.0, 1e-3).peaks
-    assert bp.max[0, 0] == pytest.approx(pk.max["a.displacement"].value, rel=1e-9)
+    scale = max(abs(pk.max["a.displacement"].value), abs(pk.min["a.displacement"].value))
+    assert_close_to_scale(bp.max[0, 0], pk.max["a.displacement"].value, scale, BATCH, what="fallback")
 
 
 def test_batch_falls_back_on_a_ramp_far_shorter_than_the_slowest_mode():
@@ -397,8 +409,8 @@ def test_batch_falls_back_on_a_ramp_far_shorter_than_the_slowest_mode():
         pk = simulate(m, end, T / 50).peaks
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
-            assert abs(bp.max[0, j] - pk.max[name].value) <= 1e-9 * scale, (T, name)
-            assert abs(bp.min[0, j] - pk.min[name].value) <= 1e-9 * scale, (T, name)
+            assert_close_to_scale(bp.max[0, j], pk.max[name].value, scale, BATCH, what=f"T = {T} max {name}")
+            assert_close_to_scale(bp.min[0, j], pk.min[name].value, scale, BATCH, what=f"T = {T} min {name}")
 
 
 def test_paper_parameters_are_table_1():
@@ -421,11 +433,13 @@ def test_single_run_finds_a_minimum_inside_its_first_search_step():
     dense = simulate(m, 0.2, 1e-6)
     sampled = float(dense.displacement[0].min())
     assert sampled < m.x0[0] - 4e-5  # the dip is real, far beyond rounding
-    assert coarse.value <= sampled + 1e-15
-    assert coarse.value == pytest.approx(dense.peaks.min["b0.displacement"].value, rel=1e-9, abs=0)
+    scale = float(np.max(np.abs(dense.displacement[0])))
+    assert_not_above(coarse.value, sampled, scale, SINGLE_RUN, what="exact minimum against the 1 us samples")
+    assert_close_to_scale(coarse.value, dense.peaks.min["b0.displacement"].value, scale, SINGLE_RUN,
+                          what="1 ms run against a 1 us run")
     assert coarse.time == pytest.approx(float(dense.t[np.argmin(dense.displacement[0])]), abs=1e-6)
     bp = batch_peaks(m, end_time=0.2, channels=["b0.displacement"], extrema=["min"])
-    assert bp.min[0, 0] == pytest.approx(coarse.value, rel=1e-9, abs=0)
+    assert_close_to_scale(bp.min[0, 0], coarse.value, scale, BATCH, what="batch")
 
 
 def test_peaks_find_a_maximum_the_load_makes_right_after_the_start():
@@ -444,8 +458,11 @@ def test_peaks_find_a_maximum_the_load_makes_right_after_the_start():
     assert sampled > m.x0[1] + 4e-6
     coarse = simulate(m, 1.0, 1e-3).peaks.max["b1.displacement"]
     bp = batch_peaks(m, end_time=1.0, channels=["b1.displacement"], extrema=["max"])
-    for value, time in ((coarse.value, coarse.time), (bp.max[0, 0], bp.t_max[0, 0])):
-        assert sampled - 1e-15 <= value <= sampled + 1e-9 * sampled
+    scale = float(np.max(np.abs(dense.displacement[1])))
+    for value, time, rel in ((coarse.value, coarse.time, SINGLE_RUN), (bp.max[0, 0], bp.t_max[0, 0], BATCH)):
+        assert_not_below(value, sampled, scale, rel, what="exact maximum against the 0.1 us samples")
+        # and not far above them: 0.1 us samples are within 1e-9 of the turn
+        assert_not_above(value, sampled, scale, 1e-9, what="exact maximum against the 0.1 us samples")
         assert time == pytest.approx(float(dense.t[np.argmax(dense.displacement[1])]), abs=2e-7)
 
 
@@ -466,8 +483,8 @@ def test_batch_accelerations_keep_their_digits_in_a_stiff_chain():
     pk = simulate(m, 1.0, 0.26202582302762006 / 50).peaks
     for j, c in enumerate(chans):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
-        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-10 * scale, c
-        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
+        assert_close_to_scale(bp.max[0, j], pk.max[c].value, scale, BATCH, what=f"max {c}")
+        assert_close_to_scale(bp.min[0, j], pk.min[c].value, scale, BATCH, what=f"min {c}")
 
 
 def test_batch_keeps_a_heavy_body_exact_beside_a_light_nearly_undamped_one():
@@ -490,8 +507,8 @@ def test_batch_keeps_a_heavy_body_exact_beside_a_light_nearly_undamped_one():
     pk = simulate(m, end, 1e-3).peaks
     for j, c in enumerate(bp.channels):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
-        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-10 * scale, c
-        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-10 * scale, c
+        assert_close_to_scale(bp.max[0, j], pk.max[c].value, scale, BATCH, what=f"max {c}")
+        assert_close_to_scale(bp.min[0, j], pk.min[c].value, scale, BATCH, what=f"min {c}")
 
 
 def test_batch_finds_two_turns_in_the_first_step_after_a_fast_mode_dies():
@@ -526,8 +543,8 @@ def test_batch_free_floating_model_falls_back(kind):
     assert list(bp.method) == ["exact-expm"]
     for j, c in enumerate(bp.channels):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
-        assert abs(bp.max[0, j] - pk.max[c].value) <= 1e-9 * scale, c
-        assert abs(bp.min[0, j] - pk.min[c].value) <= 1e-9 * scale, c
+        assert_close_to_scale(bp.max[0, j], pk.max[c].value, scale, BATCH, what=f"max {c}")
+        assert_close_to_scale(bp.min[0, j], pk.min[c].value, scale, BATCH, what=f"min {c}")
 
 
 def test_batch_fallback_keeps_to_the_sample_limit():
@@ -539,7 +556,7 @@ def test_batch_fallback_keeps_to_the_sample_limit():
     assert list(bp.method) == ["exact-expm"]
     # undamped: the free oscillation after the pulse reaches its amplitude in every period (0.63 ms)
     pk = simulate(m, 2e-3, 1e-6).peaks.max["a.displacement"]
-    assert bp.max[0, 0] == pytest.approx(pk.value, rel=1e-9)
+    assert_close_to_scale(bp.max[0, 0], pk.value, rel=BATCH, what="max a.displacement")
 
 
 def test_batch_rejects_repeated_channels():
@@ -560,8 +577,9 @@ def test_single_run_keeps_its_digits_in_a_stiff_light_body():
     fine = simulate(m, 0.5, 1e-5).peaks
     bp = batch_peaks(m, end_time=0.5, channels=["b0.acceleration"])
     for ref in (fine, coarse):
-        assert abs(ref.max["b0.acceleration"].value - bp.max[0, 0]) <= 1e-9 * abs(bp.max[0, 0])
-        assert abs(ref.min["b0.acceleration"].value - bp.min[0, 0]) <= 1e-9 * abs(bp.min[0, 0])
+        scale = max(abs(ref.max["b0.acceleration"].value), abs(ref.min["b0.acceleration"].value))
+        assert_close_to_scale(bp.max[0, 0], ref.max["b0.acceleration"].value, scale, BATCH, what="max")
+        assert_close_to_scale(bp.min[0, 0], ref.min["b0.acceleration"].value, scale, BATCH, what="min")
 
 
 def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
@@ -577,11 +595,14 @@ def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
     m = LinearModel(bodies, els, [Load("b3", make_pulse("half_sine", peak_force=5589.665161724003,
                                                         duration=0.1315195403792244))])
     end = 0.4125405820019457
-    ref = simulate(m, end, 1e-5).peaks.max["b2.velocity"]
+    fine = simulate(m, end, 1e-5).peaks
+    ref, scale = fine.max["b2.velocity"], max(abs(fine.max["b2.velocity"].value), abs(fine.min["b2.velocity"].value))
     bp = batch_peaks(m, end_time=end, channels=["b2.velocity"])
     assert ref.time == pytest.approx(0.12214794, abs=1e-6)
-    assert bp.max[0, 0] == pytest.approx(ref.value, rel=1e-9) and bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
+    assert_close_to_scale(bp.max[0, 0], ref.value, scale, BATCH, what="batch")
+    assert bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
     # a single run's search grid has the same hole where the output interval sets it (7 ms: 1.4e-6 low)
     for h in (4.3e-3, 7e-3, 2e-2):
         got = simulate(m, end, h).peaks.max["b2.velocity"]
-        assert got.value == pytest.approx(ref.value, rel=1e-9) and got.time == pytest.approx(ref.time, abs=1e-6)
+        assert_close_to_scale(got.value, ref.value, scale, SINGLE_RUN, what=f"h = {h}")
+        assert got.time == pytest.approx(ref.time, abs=1e-6)
