@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
 from scipy.optimize import brentq
 
 from solver import (
@@ -22,6 +21,7 @@ from solver import (
     simulate,
 )
 
+from ..accuracy import BATCH, SINGLE_RUN, assert_close_to_scale, assert_not_above, assert_not_below
 from .closed_form import sdof_response, segments, tabulated_segments
 
 M, K = 2.0, 8.0e4  # wn = 200 rad/s
@@ -39,15 +39,15 @@ def sdof(m: float, c: float, k: float, pulse, x0: float = 0.0, v0: float = 0.0) 
                        [Load("mass", pulse)] if pulse is not None else [])
 
 
-def check(res, m, c, k, segs, x0=0.0, v0=0.0, rtol=1e-9):
+def check(res, m, c, k, segs, x0=0.0, v0=0.0, rel=SINGLE_RUN):
     x, v = sdof_response(m, c, k, segs, res.t, x0, v0)
     xf, vf = sdof_response(m, c, k, segs, np.linspace(0, res.t[-1], 200_001), x0, v0)
     scale_x, scale_v = np.max(np.abs(xf)), np.max(np.abs(vf))
-    assert np.max(np.abs(res.displacement[0] - x)) <= rtol * scale_x
-    assert np.max(np.abs(res.velocity[0] - v)) <= rtol * scale_v
+    assert_close_to_scale(res.displacement[0], x, scale_x, rel, what="displacement")
+    assert_close_to_scale(res.velocity[0], v, scale_v, rel, what="velocity")
     force = sum(res.applied_force) if res.applied_force.size else 0.0
     a = (force - c * v - k * x) / m
-    assert np.max(np.abs(res.acceleration[0] - a)) <= rtol * (k * scale_x + c * scale_v) / m
+    assert_close_to_scale(res.acceleration[0], a, (k * scale_x + c * scale_v) / m, rel, what="acceleration")
 
 
 @pytest.mark.parametrize("regime", sorted(REGIMES))
@@ -78,17 +78,20 @@ def test_sdof_free_vibration_from_initial_conditions(regime):
 
 def test_very_stiff_light_body_stays_exact():
     m, k = 0.01, 1.0e9  # wn = 3.2e5 rad/s, 316 rad per output step
-    for c in (0.0, 10.0, 2 * math.sqrt(k * m)):
+    for c, rel in ((0.0, SINGLE_RUN), (10.0, SINGLE_RUN), (2 * math.sqrt(k * m), 1e-8)):
+        # at critical damping the closed form's roots differ in rounding only and it loses digits (2.5e-9 of the
+        # scale; the solver agrees with 40-digit exponentials to 3e-14): its error bar, not the solver's
         res = simulate(sdof(m, c, k, make_pulse("rectangular", peak_force=1e4, duration=0.0101)), 0.05, 1e-3)
         assert np.all(np.isfinite(res.displacement))
-        check(res, m, c, k, segments("rectangular", 1e4, 0.0101), rtol=1e-8)
+        check(res, m, c, k, segments("rectangular", 1e4, 0.0101), rel=rel)
 
 
 def test_nearly_critical_damping_matches_the_double_root_solution():
     c = 2 * math.sqrt(K * M) * (1 + 1e-10)
     res = simulate(sdof(M, c, K, make_pulse("half_sine", peak_force=1e3, duration=0.02)), 0.2, 1e-3)
     x, _ = sdof_response(M, 2 * math.sqrt(K * M), K, segments("half_sine", 1e3, 0.02), res.t)
-    assert np.max(np.abs(res.displacement[0] - x)) <= 1e-8 * np.max(np.abs(x))
+    # the reference is the exactly critical solution, of a damping 1e-10 lower: not a truth beyond ~1e-10
+    assert_close_to_scale(res.displacement[0], x, rel=1e-8, what="against the double-root solution")
 
 
 def test_repeated_eigenvalues_two_identical_oscillators():
@@ -97,8 +100,8 @@ def test_repeated_eigenvalues_two_identical_oscillators():
     pulse = make_pulse("haversine", peak_force=500.0, duration=0.03)
     res = simulate(LinearModel(bodies, elements, [Load("a", pulse), Load("b", pulse)]), 0.2, 1e-3)
     x, _ = sdof_response(M, 10.0, K, segments("haversine", 500.0, 0.03), res.t)
-    assert_allclose(res.displacement[0], x, rtol=0, atol=1e-10 * np.max(np.abs(x)))
-    assert_allclose(res.displacement[1], x, rtol=0, atol=1e-10 * np.max(np.abs(x)))
+    assert_close_to_scale(res.displacement[0], x, rel=SINGLE_RUN, what="a")
+    assert_close_to_scale(res.displacement[1], x, rel=SINGLE_RUN, what="b")
 
 
 def test_quasi_static_limit_gives_force_over_stiffness():
@@ -107,26 +110,26 @@ def test_quasi_static_limit_gives_force_over_stiffness():
     c = 0.3 * 2 * math.sqrt(K * M)
     res = simulate(sdof(M, c, K, make_pulse("haversine", peak_force=1000.0, duration=T)), T, T / 2000)
     peak = res.peaks.max["mass.displacement"]
-    assert peak.value == pytest.approx(1000.0 / K, rel=1e-4)
+    assert_close_to_scale(peak.value, 1000.0 / K, rel=1e-4, what="quasi-static limit (physics, not accuracy)")
     assert peak.time == pytest.approx(T / 2, rel=1e-3)
 
 
 def test_paper_preset_reproduces_the_corrected_model():
     res = simulate(paper_model(), 2.0, 1e-3)
     ch = res.peaks.body("chassis")
-    assert ch["max_displacement"] == pytest.approx(0.33708, rel=1e-4)
+    for key, figure in (("max_displacement", 0.33708), ("max_velocity", 3.7346), ("max_acceleration", 77.60),
+                        ("min_acceleration", -84.18)):  # the figures docs/model.md prints, to their digits
+        assert_close_to_scale(ch[key], figure, rel=1e-4, what=key)
     assert ch["t_max_displacement"] == pytest.approx(0.1563, rel=1e-3)
-    assert ch["max_velocity"] == pytest.approx(3.7346, rel=1e-4)
-    assert ch["max_acceleration"] == pytest.approx(77.60, rel=1e-4)
-    assert ch["min_acceleration"] == pytest.approx(-84.18, rel=1e-4)
 
 
 def test_peaks_do_not_depend_on_the_output_interval():
     coarse = simulate(paper_model(), 2.0, 1e-3).peaks
     fine = simulate(paper_model(), 2.0, 1e-4).peaks
     for name in coarse.max:
+        scale = max(abs(fine.max[name].value), abs(fine.min[name].value))
         for a, b in ((coarse.max[name], fine.max[name]), (coarse.min[name], fine.min[name])):
-            assert abs(a.value - b.value) <= 1e-9 * max(abs(b.value), 1e-12), name
+            assert_close_to_scale(a.value, b.value, scale, SINGLE_RUN, what=name)
             assert abs(a.time - b.time) <= 1e-6, name
 
 
@@ -136,11 +139,13 @@ def test_peaks_lie_between_samples_and_beat_every_sample():
     for name, series in res.channels.items():
         if name.startswith("energy."):
             continue
-        assert pk.max[name].value >= series.max() - 1e-12 * abs(series.max())
-        assert pk.min[name].value <= series.min() + 1e-12 * abs(series.min())
+        scale = np.max(np.abs(series))
+        assert_not_below(pk.max[name].value, series.max(), scale, SINGLE_RUN, what=f"max {name}")
+        assert_not_above(pk.min[name].value, series.min(), scale, SINGLE_RUN, what=f"min {name}")
     fine = simulate(paper_model(), 2.0, 1e-4)
     x = fine.displacement[fine.body_names.index("chassis")]
-    assert pk.max["chassis.displacement"].value >= x.max()
+    assert_not_below(pk.max["chassis.displacement"].value, x.max(), np.max(np.abs(x)), SINGLE_RUN,
+                     what="against a 100 times finer grid")
 
 
 def test_acceleration_extrema_include_one_sided_limits_at_pulse_jumps():
@@ -152,9 +157,13 @@ def test_acceleration_extrema_include_one_sided_limits_at_pulse_jumps():
     force = np.where(t < T, F, 0.0)
     a = (force - c * v - K * x) / M
     pk = res.peaks
-    assert pk.max["mass.acceleration"].value == pytest.approx(a.max(), rel=1e-9)
-    assert pk.min["mass.acceleration"].value == pytest.approx(a.min(), rel=1e-7)
-    assert pk.max["mass.acceleration"].value >= a.max() - 1e-9 * abs(a.max())
+    scale = np.max(np.abs(a))
+    # the exact extrema are not inside the 0.1 us samples of the closed form by more than the accuracy, and
+    # not outside them by more than the samples can miss (the sampled maximum is 7e-12 low, the minimum 4e-11)
+    assert_not_below(pk.max["mass.acceleration"].value, a.max(), scale, SINGLE_RUN, what="max")
+    assert_not_above(pk.max["mass.acceleration"].value, a.max(), scale, 1e-9, what="max, against the samples")
+    assert_not_above(pk.min["mass.acceleration"].value, a.min(), scale, SINGLE_RUN, what="min")
+    assert_not_below(pk.min["mass.acceleration"].value, a.min(), scale, 1e-7, what="min, against the samples")
 
 
 def test_settling_time_matches_a_brute_force_search():
@@ -174,10 +183,10 @@ def test_unsettled_body_reports_none():
 def test_modal_analysis_of_a_single_oscillator():
     c = 0.07 * 2 * math.sqrt(K * M)
     modal = modal_analysis(sdof(M, c, K, None))
-    assert modal.frequencies_hz[0] == pytest.approx(math.sqrt(K / M) / (2 * math.pi), rel=1e-12)
-    assert modal.damping_ratios[0] == pytest.approx(0.07, rel=1e-12)
-    assert modal.pole_damping_ratios[0] == pytest.approx(0.07, rel=1e-12)
-    assert modal.mode_shapes[0, 0] == pytest.approx(1 / math.sqrt(M))
+    assert_close_to_scale(modal.frequencies_hz[0], math.sqrt(K / M) / (2 * math.pi), rel=SINGLE_RUN, what="f")
+    assert_close_to_scale(modal.damping_ratios[0], 0.07, rel=SINGLE_RUN, what="zeta")
+    assert_close_to_scale(modal.pole_damping_ratios[0], 0.07, rel=SINGLE_RUN, what="pole zeta")
+    assert_close_to_scale(modal.mode_shapes[0, 0], 1 / math.sqrt(M), rel=SINGLE_RUN, what="mode shape")
 
 
 def test_modal_analysis_two_dof_closed_form():
@@ -187,7 +196,7 @@ def test_modal_analysis_two_dof_closed_form():
                         [Element("ab", "a", "b", k, 0.0), Element("bg", "b", "ground", k, 0.0)])
     f = modal_analysis(model).frequencies_hz
     expect = np.sqrt(k / m * (3 - np.array([math.sqrt(5), -math.sqrt(5)])) / 2) / (2 * math.pi)
-    assert_allclose(f, expect, rtol=1e-12)
+    assert_close_to_scale(f, expect, expect, SINGLE_RUN, what="frequencies")
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
@@ -249,7 +258,7 @@ def test_batch_peaks_of_a_lightly_damped_oscillator_over_many_periods():
         best_max = max(candidates[q], key=lambda p: p[1])
         best_min = min(candidates[q], key=lambda p: p[1])
         scale = max(abs(best_max[1]), abs(best_min[1]))
-        assert abs(bp.max[0, j] - best_max[1]) <= 1e-10 * scale, quantity
-        assert abs(bp.min[0, j] - best_min[1]) <= 1e-10 * scale, quantity
+        assert_close_to_scale(bp.max[0, j], best_max[1], scale, BATCH, what=f"max {quantity}")
+        assert_close_to_scale(bp.min[0, j], best_min[1], scale, BATCH, what=f"min {quantity}")
         assert bp.t_max[0, j] == pytest.approx(best_max[0], abs=1e-6)
         assert bp.t_min[0, j] == pytest.approx(best_min[0], abs=1e-6)
