@@ -24,6 +24,8 @@ from solver._kernels import (
     taylor_apply,
 )
 
+from ..accuracy import KERNEL, assert_close_to_scale
+
 
 def _mp_expm(A: np.ndarray) -> np.ndarray:
     mpmath.mp.dps = 40
@@ -36,7 +38,7 @@ def test_expm_matches_40_digit_exponentials(seed):
     n = int(rng.integers(2, 11))
     A = rng.standard_normal((n, n)) * 10.0 ** rng.uniform(-3, 1.5)  # norms from 1e-3 to about 300: 0 to 6 squarings
     ref = _mp_expm(A)
-    assert np.max(np.abs(expm(A) - ref)) <= 1e-13 * np.max(np.abs(ref))
+    assert_close_to_scale(expm(A), ref, rel=KERNEL, what=f"expm of a {n} x {n} matrix")
 
 
 def test_expm_of_the_balanced_paper_matrix_over_a_step_and_a_piece():
@@ -45,7 +47,7 @@ def test_expm_of_the_balanced_paper_matrix_over_a_step_and_a_piece():
     for tau in (1e-3, 0.2):
         ref = _mp_expm(A * tau)
         got = d[:, None] * expm(B * tau) / d[None, :]
-        assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+        assert_close_to_scale(got, ref, rel=KERNEL, what=f"tau = {tau}")
 
 
 def test_expm_of_a_non_finite_matrix_is_nan_not_an_error():
@@ -77,7 +79,7 @@ def test_exosystem_exponential_in_closed_form():
     S[3, 2] = 1.0  # [1, s]
     for tau in (0.0, 1e-3, 0.37):
         ref = _mp_expm(S * tau)
-        assert np.max(np.abs(exo_exp(S, tau) - ref)) <= 4e-16
+        assert_close_to_scale(exo_exp(S, tau), ref, rel=KERNEL, what=f"tau = {tau}")
     assert exo_exp(S, 0.25)[3, 2] == 0.25 and exo_exp(S, 0.25)[2, 2] == 1.0  # a ramp's states stay exact
 
 
@@ -99,9 +101,9 @@ def test_taylor_terms_sum_to_the_40_digit_exponential(seed):
     for r in (0.0, 0.37, 1.0):
         ref = _mp_expm(A * r) @ z
         got = taylor_apply(ak, 39, r, z)
-        assert np.max(np.abs(got - ref)) <= 1e-14 * np.max(np.abs(ref))
+        assert_close_to_scale(got, ref, rel=KERNEL, what=f"states at r = {r}")
         gz = sum(r**k * gk[k] for k in range(40)) @ z
-        assert np.max(np.abs(gz - G @ ref)) <= 1e-13 * np.max(np.abs(G @ ref))
+        assert_close_to_scale(gz, G @ ref, rel=KERNEL, what=f"guards at r = {r}")
 
 
 def _roots_of(coefs: list[float], width: float = 2.0) -> float:
@@ -117,10 +119,10 @@ def _roots_of(coefs: list[float], width: float = 2.0) -> float:
 def test_first_roots_against_numpy_roots():
     # -(s - 0.3)(s - 0.71): negative at 0, positive from 0.3 (a sign change at a sample bracket)
     c = (-np.poly1d([1.0, -0.3]) * np.poly1d([1.0, -0.71])).coeffs[::-1].tolist()
-    assert _roots_of(c) == pytest.approx(2.0 * 0.3, abs=1e-13)
+    assert_close_to_scale(_roots_of(c), 2.0 * 0.3, 2.0, KERNEL, what="root, of the interval's width")
     # a bump above zero between two samples, 1/16 = 0.0625 apart: -(s - 0.40)(s - 0.42), no sample positive
     c = (-np.poly1d([1.0, -0.40]) * np.poly1d([1.0, -0.42])).coeffs[::-1].tolist()
-    assert _roots_of(c) == pytest.approx(2.0 * 0.40, abs=1e-13)
+    assert_close_to_scale(_roots_of(c), 2.0 * 0.40, 2.0, KERNEL, what="root, of the interval's width")
     # never positive on [0, 1]: -(s - 1.5)^2 - 1e-3
     c = (-(np.poly1d([1.0, -1.5]) ** 2) - 1e-3).coeffs[::-1].tolist()
     assert math.isnan(_roots_of(c))
@@ -129,7 +131,8 @@ def test_first_roots_against_numpy_roots():
     roots = np.sort(rng.uniform(0.05, 1.4, 8))
     poly = -np.poly1d(roots, r=True) if len(roots) % 2 == 0 else np.poly1d(roots, r=True)
     ref = min(r for r in np.roots(poly.coeffs).real if 0 < r <= 1 and np.polyval(np.polyder(poly), r) > 0)
-    assert _roots_of(poly.coeffs[::-1].tolist(), width=1.0) == pytest.approx(ref, abs=1e-12)
+    assert_close_to_scale(_roots_of(poly.coeffs[::-1].tolist(), width=1.0), ref, 1.0, KERNEL,
+                          what="root, of the interval's width")
 
 
 def test_leading_sign_looks_past_vanishing_derivatives():
@@ -172,12 +175,12 @@ def test_modal_vectors_are_the_eigenvectors_lapack_finds(seed):
     lam_ref, V_ref = np.linalg.eig(A)
     for s in range(S):
         scale = np.abs(A[s]).max()
-        assert np.allclose(np.linalg.norm(V[s], axis=0), 1.0, rtol=0, atol=1e-14)
-        assert np.abs(A[s] @ V[s] - V[s] * lam[s]).max() <= 1e-13 * scale
+        assert_close_to_scale(np.linalg.norm(V[s], axis=0), 1.0, rel=KERNEL, what="unit norm")
+        assert_close_to_scale(A[s] @ V[s], V[s] * lam[s], scale, KERNEL, what="A V = V diag(lambda), of |A|")
         for i in range(2 * n):
             j = int(np.argmin(np.abs(lam_ref[s] - lam[s, i])))
             # the same unit vector up to a phase
-            assert abs(abs(np.vdot(V_ref[s][:, j], V[s][:, i])) - 1.0) <= 1e-9
+            assert_close_to_scale(abs(np.vdot(V_ref[s][:, j], V[s][:, i])), 1.0, rel=KERNEL, what="|<v_ref, v>|")
             if lam[s, i].imag < 0 and i > 0 and lam[s, i - 1] == np.conj(lam[s, i]):
                 assert np.array_equal(V[s][:, i], np.conj(V[s][:, i - 1]))
 
@@ -201,7 +204,7 @@ def test_modal_inverse_is_as_good_as_lapacks_inverse(seed):
         ref = np.linalg.inv(V[s])
         cond = np.linalg.cond(V[s])
         assert np.abs(Vinv[s] @ V[s] - eye).max() <= max(10 * np.abs(ref @ V[s] - eye).max(), 1e-15 * cond)
-        assert np.abs(Vinv[s] - ref).max() <= 1e-13 * cond * np.abs(ref).max()
+        assert_close_to_scale(Vinv[s], ref, cond * np.abs(ref).max(), KERNEL, what="inverse, of cond |V^-1|")
         # the rows of a conjugate pair are exact conjugates, so modal sums stay real
         for i in range(1, 2 * n):
             if lam[s, i].imag < 0 and lam[s, i - 1] == np.conj(lam[s, i]):
@@ -218,7 +221,7 @@ def test_modal_inverse_flags_what_it_cannot_invert():
     bad = np.array([False, False, False, True])
     modal_inverse(lam, V, Vinv, bad)
     assert bad.tolist() == [False, False, True, True]
-    assert np.allclose(Vinv[0], np.linalg.inv(V[0]), rtol=0, atol=1e-15)
+    assert_close_to_scale(Vinv[0], np.linalg.inv(V[0]), rel=KERNEL, what="inverse of a pair")
     assert np.isnan(Vinv[1]).all()
     assert (Vinv[3] == 0).all()
 
@@ -238,12 +241,11 @@ def test_eigenvalues_match_lapack(seed):
         ref = np.linalg.eigvals(A[s]).astype(complex)
         got = lam[s]
         # each of ours is one of LAPACK's (to rounding of the matrix), and the multisets agree
-        tol = 1e-11 * np.abs(A[s]).max() * N
         used = np.zeros(N, bool)
         for z in got:
             d = np.where(used, np.inf, np.abs(ref - z))
             j = int(np.argmin(d))
-            assert d[j] <= tol, (s, z, ref)
+            assert_close_to_scale(z, ref[j], np.abs(A[s]).max() * N, KERNEL, what=f"eigenvalue of matrix {s}")
             used[j] = True
         # conjugate pairs stored together, the positive imaginary part first
         for i in range(N):
