@@ -27,7 +27,17 @@ from solver import (
     simulate_adaptive,
 )
 
-RTOL = 1e-9  # closed forms
+from ..accuracy import (
+    ADAPTIVE,
+    ENERGY_EVENTS,
+    SAME,
+    SINGLE_RUN,
+    assert_close_to_scale,
+    assert_not_above,
+    assert_not_below,
+)
+
+RTOL = 1e-9  # closed-form event times, relative (docs/model.md: events located "far below the required 1e-9 s")
 
 
 def rel(a: float, b: float) -> float:
@@ -51,19 +61,19 @@ def test_rigid_plastic_crush_stops_without_rebound(m, v0, fc):
     t_stop = 2 * crush / v0
     im = res.impact
     assert im.time_of_contact == 0.0
-    assert rel(im.impact_speed, v0) <= RTOL
-    assert rel(im.dynamic_crush, crush) <= RTOL
+    assert_close_to_scale(im.impact_speed, v0, rel=SINGLE_RUN, what="impact speed")
+    assert_close_to_scale(im.dynamic_crush, crush, rel=SINGLE_RUN, what="dynamic crush")
     assert rel(im.time_of_dynamic_crush, t_stop) <= RTOL
     assert im.time_of_separation is None
-    assert abs(im.coefficient_of_restitution) < 1e-9
-    assert abs(res.velocity[0, -1]) <= 1e-9 * v0
+    assert_close_to_scale(im.coefficient_of_restitution, 0.0, 1.0, SINGLE_RUN, what="restitution")
+    assert_close_to_scale(res.velocity[0, -1], 0.0, v0, SINGLE_RUN, what="final velocity")
     assert [e[1:] for e in res.events] == [("s", "plastic", "locked")]
     assert rel(res.events[0][0], t_stop) <= RTOL
     # it stays crushed: locked at the largest deformation, all the kinetic energy plastic
     after = res.t > t_stop
-    np.testing.assert_allclose(res.displacement[0, after], -crush, rtol=RTOL)
-    assert rel(res.peaks.permanent_set["s"], crush) <= RTOL
-    assert rel(res.peaks.plastic_energy["s"], 0.5 * m * v0**2) <= RTOL
+    assert_close_to_scale(res.displacement[0, after], -crush, rel=SINGLE_RUN, what="locked displacement")
+    assert_close_to_scale(res.peaks.permanent_set["s"], crush, rel=SINGLE_RUN, what="permanent set")
+    assert_close_to_scale(res.peaks.plastic_energy["s"], 0.5 * m * v0**2, rel=SINGLE_RUN, what="plastic energy")
 
 
 @pytest.mark.parametrize("m, v0, k, ku", [(1000.0, 15.0, 1.0e6, 4.0e6), (1719.0, 15.86, 7.8e5, 2.9e7),
@@ -74,14 +84,12 @@ def test_linear_loading_stiffer_unloading(m, v0, k, ku):
     assert res.success
     im = res.impact
     crush = v0 * math.sqrt(m / k)
-    assert rel(im.coefficient_of_restitution, math.sqrt(k / ku)) <= RTOL
-    assert rel(im.rebound_velocity, v0 * math.sqrt(k / ku)) <= RTOL
-    assert rel(im.dynamic_crush, crush) <= RTOL
+    assert_close_to_scale(im.coefficient_of_restitution, math.sqrt(k / ku), 1.0, SINGLE_RUN, what="restitution")
+    assert_close_to_scale(im.rebound_velocity, v0 * math.sqrt(k / ku), v0, SINGLE_RUN, what="rebound velocity")
+    assert_close_to_scale(im.dynamic_crush, crush, rel=SINGLE_RUN, what="dynamic crush")
     assert rel(im.time_of_dynamic_crush, 0.5 * math.pi * math.sqrt(m / k)) <= RTOL
-    if ku > k:
-        assert rel(res.peaks.permanent_set["s"], crush * (1 - k / ku)) <= RTOL
-    else:
-        assert abs(res.peaks.permanent_set["s"]) <= RTOL * crush
+    assert_close_to_scale(res.peaks.permanent_set["s"], crush * (1 - k / ku) if ku > k else 0.0, crush, SINGLE_RUN,
+                          what="permanent set, of the crush")
     t_sep = 0.5 * math.pi * (math.sqrt(m / k) + math.sqrt(m / ku))
     assert rel(im.time_of_separation, t_sep) <= RTOL
     assert [e[1:] for e in res.events] == [("s", "elastic", "unloading"), ("s", "unloading", "open")]
@@ -109,16 +117,16 @@ def test_kelvin_contact_separates_where_the_force_vanishes(m, v0, k, zeta):
     assert res.success
     im = res.impact
     assert rel(im.time_of_separation, t_sep) <= RTOL
-    assert rel(im.rebound_velocity, v_reb) <= RTOL
-    assert rel(im.coefficient_of_restitution, v_reb / v0) <= RTOL
-    assert rel(im.dynamic_crush, v0 / wd * math.exp(-zeta * wn * math.atan2(wd, zeta * wn) / wd)
-               * math.sin(math.atan2(wd, zeta * wn))) <= RTOL
+    assert_close_to_scale(im.rebound_velocity, v_reb, v0, SINGLE_RUN, what="rebound velocity")
+    assert_close_to_scale(im.coefficient_of_restitution, v_reb / v0, 1.0, SINGLE_RUN, what="restitution")
+    assert_close_to_scale(im.dynamic_crush, v0 / wd * math.exp(-zeta * wn * math.atan2(wd, zeta * wn) / wd)
+                          * math.sin(math.atan2(wd, zeta * wn)), rel=SINGLE_RUN, what="dynamic crush")
     assert [e[1:] for e in res.events] == [("c", "elastic", "open")]
     # free flight after separation started from the (positive) closed-form deformation at separation
     after = res.t > t_sep
     assert after.any()
     flight = d_sep - v_reb * (res.t[after] - t_sep)
-    assert np.max(np.abs(res.deformation[0, after] - flight)) <= RTOL * (d_sep + v_reb * end)
+    assert_close_to_scale(res.deformation[0, after], flight, d_sep + v_reb * end, SINGLE_RUN, what="free flight")
     assert np.all(res.force[0, after] == 0.0)
     assert all(s == "open" for s in np.array(res.state_names("c"))[after])
 
@@ -145,7 +153,7 @@ def test_bilinear_yield_onset_and_crush_by_energy(m, v0, k, fy, kh):
     assert rel(res.events[0][0], t_yield) <= RTOL
     assert res.events[1][1:] == ("s", "plastic", "unloading")
     im = res.impact
-    assert rel(im.dynamic_crush, crush) <= RTOL
+    assert_close_to_scale(im.dynamic_crush, crush, rel=SINGLE_RUN, what="dynamic crush")
     assert rel(im.time_of_dynamic_crush, t_yield + s_star) <= RTOL
     assert rel(res.events[1][0], t_yield + s_star) <= RTOL
 
@@ -156,11 +164,11 @@ def test_gap_contact_closes_at_gap_over_speed(gap, v0):
     assert res.success
     im = res.impact
     assert rel(im.time_of_contact, gap / v0) <= RTOL
-    assert rel(im.impact_speed, v0) <= RTOL
+    assert_close_to_scale(im.impact_speed, v0, rel=SINGLE_RUN, what="impact speed")
     assert res.events[0][1:] == ("c", "open", "elastic")
     assert rel(res.events[0][0], gap / v0) <= RTOL
     before = res.t < gap / v0
-    np.testing.assert_allclose(res.displacement[0, before], -v0 * res.t[before], rtol=1e-12, atol=1e-15)
+    assert_close_to_scale(res.displacement[0, before], -v0 * res.t[before], gap, SINGLE_RUN, what="free approach")
     assert np.all(res.force[0, before] == 0.0)
 
 
@@ -169,7 +177,7 @@ def test_gap_contact_closes_at_gap_over_speed(gap, v0):
 # ---------------------------------------------------------------------------------------------
 
 END = 0.2
-AGREE = 1e-7  # displacement and velocity, relative to their peak magnitude
+AGREE = 1e-7  # a reference off by more (displacement, velocity, of their peaks) is refined; the verdict: ADAPTIVE
 EVENT_DT = 1e-7  # [s] event times when both event sequences match (plus their conditioning, see below)
 NO_SHRINK = (Phase.explicit, Phase.generate)  # a failing draw is reported as drawn: shrinking costs minutes
 HYSTERESIS = 1e-10  # simulate_adaptive fires an event once its guard exceeds this times |guard row| @ |state|
@@ -321,11 +329,11 @@ def event_time_tolerance(res, t: float, name: str, ex: float, ev: float, hystere
     return EVENT_DT + (2 * shift / rate if rate > 0 else math.inf)
 
 
-def disagreement(res, ref, kw: dict, ns: int) -> tuple[str, int] | None:
-    """Why ``ref`` does not confirm ``res`` on its first ``ns`` samples, and the sample where it shows."""
+def disagreement(res, ref, kw: dict, ns: int, agree: float = AGREE) -> tuple[str, int] | None:
+    """Why ``ref`` does not confirm ``res`` to ``agree`` on its first ``ns`` samples, and the sample where it shows."""
     dev = deviation(res, ref)[:ns]
-    if np.any(dev > AGREE):
-        k = int(np.argmax(dev > AGREE))
+    if np.any(dev > agree):
+        k = int(np.argmax(dev > agree))
         return f"displacement or velocity {dev[k]:.2e} of peak at t = {res.t[k]} s ({ref.message})", k
     ex, ev = errors(res, ref, ns)
     window = res.t[ns - 1]
@@ -347,19 +355,25 @@ def test_exact_solver_agrees_with_adaptive_integrator(model, h):
     res = simulate(model, END, h)
     assert res.success, res.message
     ns = res.t.size
-    if disagreement(res, adaptive(model, h, **SHIPPED), SHIPPED, ns) is None:
-        return
-    ref = adaptive(model, h, **REFINED)
-    found = disagreement(res, ref, REFINED, ns)
-    if found is not None:
-        # ill conditioned? compare where the refined reference and its twin agree (a failed run has no
-        # samples after it stopped: the window ends there too); the twin runs up to the disagreement
-        twin = adaptive(model, h, end=res.t[min(found[1] + 1, ns - 1)], **TWIN)
-        split = np.nonzero(deviation(ref, twin) > AGREE / 3)[0]
-        if split.size:
-            ns = max(int(split[0]), 1)
-            found = disagreement(res, ref, REFINED, ns)
-    assert found is None, f"{found[0]} (compared up to t = {res.t[ns - 1]} s); h = {h!r}, model = {model!r}"
+    ref = adaptive(model, h, **SHIPPED)
+    if disagreement(res, ref, SHIPPED, ns) is not None:
+        ref = adaptive(model, h, **REFINED)
+        found = disagreement(res, ref, REFINED, ns)
+        if found is not None:
+            # ill conditioned? compare where the refined reference and its twin agree (a failed run has no
+            # samples after it stopped: the window ends there too); the twin runs up to the disagreement
+            twin = adaptive(model, h, end=res.t[min(found[1] + 1, ns - 1)], **TWIN)
+            split = np.nonzero(deviation(ref, twin) > AGREE / 3)[0]
+            if split.size:
+                ns = max(int(split[0]), 1)
+        found = disagreement(res, ref, REFINED, ns, ADAPTIVE)
+        assert found is None, f"{found[0]} (compared up to t = {res.t[ns - 1]} s); h = {h!r}, model = {model!r}"
+    # the trajectories over the window compared, through the one helper
+    k = min(ns, ref.t.size)
+    for quantity in ("displacement", "velocity"):
+        got = getattr(res, quantity)
+        assert_close_to_scale(got[:, :k], getattr(ref, quantity)[:, :k], np.max(np.abs(got)), ADAPTIVE,
+                              what=f"{quantity} against simulate_adaptive up to t = {res.t[k - 1]} s")
 
 
 # A light body (1 kg) on a stiff-unloading crush element behind which a 30 kg body keeps pushing: at 4.606 ms
@@ -392,10 +406,10 @@ def test_events_do_not_depend_on_the_output_grid_short_reload(h):
 
 def check_energy(res, e0: float) -> None:
     en = res.energy
-    assert np.max(np.abs(en.residual)) < 1e-8 * e0
+    assert_close_to_scale(en.residual, 0.0, e0, ENERGY_EVENTS, what="residual")
     for name, w in en.plastic.items():
-        assert w.min() >= -1e-12 * e0, name
-        assert np.min(np.diff(w)) >= -1e-12 * e0, name
+        assert_not_below(w, 0.0, e0, ENERGY_EVENTS, what=f"plastic energy of {name}")
+        assert_not_below(np.diff(w), 0.0, e0, ENERGY_EVENTS, what=f"plastic energy increments of {name}")
 
 
 def test_energy_camry_sdof_plastic_work_is_the_kinetic_energy_not_returned():
@@ -404,13 +418,14 @@ def test_energy_camry_sdof_plastic_work_is_the_kinetic_energy_not_returned():
     assert res.success
     m, v0 = float(model.masses[0]), float(-model.v0[0])
     e0 = 0.5 * m * v0**2
-    assert rel(res.energy.initial, e0) <= 1e-12
+    assert_close_to_scale(res.energy.initial, e0, rel=SAME, what="initial energy")
     check_energy(res, e0)
     v_end = float(res.velocity[0, -1])
-    assert rel(v_end, res.impact.rebound_velocity) <= 1e-12
+    assert_close_to_scale(v_end, res.impact.rebound_velocity, v0, SAME, what="rebound is the final velocity")
     plastic = res.energy.plastic["front_structure"][-1]
-    assert rel(plastic, e0 - 0.5 * m * v_end**2) <= RTOL
-    assert rel(res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2) <= RTOL
+    assert_close_to_scale(plastic, e0 - 0.5 * m * v_end**2, e0, ENERGY_EVENTS, what="plastic energy")
+    assert_close_to_scale(res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2, e0, ENERGY_EVENTS,
+                          what="plastic energy metric")
 
 
 def test_energy_barrier_four_mass():
@@ -418,7 +433,7 @@ def test_energy_barrier_four_mass():
     res = simulate(model, 0.12, 1e-4)
     assert res.success
     e0 = float(0.5 * model.masses @ model.v0**2)
-    assert rel(res.energy.initial, e0) <= 1e-12
+    assert_close_to_scale(res.energy.initial, e0, rel=SAME, what="initial energy")
     check_energy(res, e0)
     assert sum(res.peaks.plastic_energy.values()) > 0.1 * e0
 
@@ -441,11 +456,14 @@ def test_peaks_do_not_depend_on_the_output_grid():
     assert coarse.success and fine.success
     for kind, channel in (("min", "chassis.displacement"), ("max", "chassis.acceleration")):
         a, b = getattr(coarse.peaks, kind)[channel], getattr(fine.peaks, kind)[channel]
-        assert rel(a.value, b.value) <= RTOL, channel
-        assert abs(a.time - b.time) <= 1e-6, channel
         samples = coarse.channels[channel]
-        slack = 1e-12 * abs(a.value)
-        assert (a.value <= samples.min() + slack) if kind == "min" else (a.value >= samples.max() - slack)
+        scale = np.max(np.abs(samples))
+        assert_close_to_scale(a.value, b.value, scale, SINGLE_RUN, what=f"{kind} {channel}, 1e-4 s against 2.5e-5 s")
+        assert abs(a.time - b.time) <= 1e-6, channel
+        if kind == "min":
+            assert_not_above(a.value, samples.min(), scale, SINGLE_RUN, what=f"min {channel} against the samples")
+        else:
+            assert_not_below(a.value, samples.max(), scale, SINGLE_RUN, what=f"max {channel} against the samples")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -458,8 +476,8 @@ def test_linear_model_through_the_event_solver_matches_the_linear_solver():
     b = simulate(NonlinearModel(lin.bodies, lin.elements, lin.loads), 2.0, 1e-3)
     assert a.success and b.success
     assert b.events == []
-    assert np.max(np.abs(a.displacement - b.displacement)) <= 1e-9 * np.max(np.abs(a.displacement))
-    assert np.max(np.abs(a.velocity - b.velocity)) <= 1e-9 * np.max(np.abs(a.velocity))
+    assert_close_to_scale(b.displacement, a.displacement, rel=SINGLE_RUN, what="displacement")
+    assert_close_to_scale(b.velocity, a.velocity, rel=SINGLE_RUN, what="velocity")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -522,7 +540,8 @@ def test_permanent_set_of_an_element_still_crushing_at_the_end():
     res = simulate(NonlinearModel([Body("car", 1000.0, 0.0, -10.0)], [e]), 0.03, 1e-4)
     assert res.state_names("crush")[-1] == "plastic"
     d_end = float(res.deformation[0, -1])
-    assert rel(res.peaks.permanent_set["crush"], d_end - e.backbone(d_end) / e.unloading_stiffness) <= 1e-12
+    assert_close_to_scale(res.peaks.permanent_set["crush"], d_end - e.backbone(d_end) / e.unloading_stiffness,
+                          d_end, SAME, what="permanent set from the final state")
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
@@ -535,5 +554,5 @@ def test_very_stiff_light_bodies_stay_finite():
     assert res.success
     mu = 1e-3 / (1.0 + 1e-3)
     amplitude = 1.0 / math.sqrt(k / mu)  # relative speed 1 m/s, undamped
-    assert rel(res.peaks.max["link.deformation"].value, amplitude) <= 1e-9
-    assert rel(-res.peaks.min["link.deformation"].value, amplitude) <= 1e-9
+    assert_close_to_scale(res.peaks.max["link.deformation"].value, amplitude, rel=SINGLE_RUN, what="max")
+    assert_close_to_scale(-res.peaks.min["link.deformation"].value, amplitude, rel=SINGLE_RUN, what="min")
