@@ -18,6 +18,7 @@ from numpy.testing import assert_allclose
 
 from solver import G0, SEVERITY_KEYS, cfc_filter, integrate, remove_bias, severity
 
+from ..accuracy import PINNED, PULSE, SAME, assert_close_to_scale
 from ..nhtsa import DATA
 
 CHANNELS = ("093", "094")
@@ -125,7 +126,7 @@ def results(test_10146):
 
 def test_the_record(test_10146):
     t, rows = test_10146["t"], test_10146["rows"]
-    assert test_10146["v0"] == pytest.approx(57.09 / 3.6, rel=1e-15)
+    assert_close_to_scale(test_10146["v0"], 57.09 / 3.6, rel=SAME, what="impact speed")
     assert t.size == 3500 and t[0] == pytest.approx(-0.05, abs=1e-12) and t[500] == 0.0
     assert rows[93]["description"] == "LEFT REAR SEAT CROSSMEMBER X"
     assert rows[94]["description"] == "RIGHT REAR SEAT CROSSMEMBER X"
@@ -140,7 +141,7 @@ def test_metrics_are_pinned(results, label):
     assert list(r.metrics) == list(SEVERITY_KEYS)
     for name, (value, time) in PINS[label].items():
         m = r[name]
-        assert m.value == pytest.approx(value, rel=1e-6), (label, name)
+        assert_close_to_scale(m.value, value, rel=PINNED, what=f"{label} {name}")
         if time is None:
             assert m.time is None, (label, name)
         else:
@@ -158,9 +159,9 @@ def test_metrics_are_physically_plausible(results, test_10146, label):
     assert 0.06 <= val["time_of_zero_velocity"] <= 0.09
     assert 0.05 <= val["coefficient_of_restitution"] <= 0.25
     # the velocity ends at the rebound: delta-v is the impact speed plus the rebound speed
-    assert val["delta_v"] == pytest.approx(v0 + val["rebound_velocity"], rel=1e-9)
-    assert val["coefficient_of_restitution"] == pytest.approx(val["rebound_velocity"] / v0, rel=1e-12)
-    assert val["equivalent_square_wave"] == pytest.approx(v0**2 / (2 * val["dynamic_crush"]), rel=1e-12)
+    assert_close_to_scale(val["delta_v"], v0 + val["rebound_velocity"], v0, PULSE, what="delta-v")
+    assert_close_to_scale(val["coefficient_of_restitution"], val["rebound_velocity"] / v0, rel=SAME, what="COR")
+    assert_close_to_scale(val["equivalent_square_wave"], v0**2 / (2 * val["dynamic_crush"]), rel=SAME, what="ESW")
     # a real pulse is peakier than its square wave; the occupant loads in between
     assert val["equivalent_square_wave"] < val["olc"] < val["peak_deceleration"] * 1.2
     assert val["clip3ms_continuous"] <= val["clip3ms_cumulative"]
@@ -177,5 +178,6 @@ def test_the_mean_is_the_mean_of_the_channels(test_10146, results):
     for label, a in test_10146["series"].items():
         f = cfc_filter(remove_bias(t, a)[0], 1e-4, 180)
         vel[label] = integrate(t[after], f[after], v0=v0)[0]
-    assert_allclose(vel["mean"], (vel["093"] + vel["094"]) / 2, rtol=0, atol=1e-12)
-    assert results["mean"]["delta_v"].value == pytest.approx(v0 - vel["mean"].min(), rel=1e-6)
+    assert_close_to_scale(vel["mean"], (vel["093"] + vel["094"]) / 2, v0, SAME, what="velocity of the mean")
+    # the exact minimum of the interpolant against the lowest sample (0.95e-6 apart): not an accuracy
+    assert_close_to_scale(results["mean"]["delta_v"].value, v0 - vel["mean"].min(), rel=1e-6, what="delta-v")

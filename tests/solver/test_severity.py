@@ -32,6 +32,8 @@ from solver import (
     severity,
 )
 
+from ..accuracy import PULSE, SAME, assert_close_to_scale, assert_not_above, assert_not_below
+
 # every filter off: the metrics are then exact functionals of the piecewise-linear interpolant
 RAW = {"cfc": None, "integration_cfc": None, "clip_cfc": None, "hic_cfc": None, "asi_cfc": None,
        "asi_method": "en1317-1998"}
@@ -137,10 +139,10 @@ def test_square_pulse_hic_is_exactly_500():
     a = [0.0, 0.0, 100.0, 100.0, 0.0, 0.0]
     for window in (0.015, 0.036):
         r = hic(t, a, window=window)
-        assert r.value == pytest.approx(0.005 * 100.0**2.5, rel=1e-12)
+        assert_close_to_scale(r.value, 0.005 * 100.0**2.5, rel=PULSE, what="HIC")
         assert r.t1 == pytest.approx(0.0, abs=1e-15) and r.t2 == pytest.approx(0.005, abs=1e-15)
         assert r.window == window
-        assert hic_reference(t, a, window=window).value == pytest.approx(500.0, rel=1e-12)
+        assert_close_to_scale(hic_reference(t, a, window=window).value, 500.0, rel=PULSE, what="reference HIC")
 
 
 def trapezoid_hic(A, T, h):
@@ -164,7 +166,7 @@ def test_sampled_square_pulse_converges_to_500(dt):
     t = k * dt
     a = np.where((k >= 0) & (k <= int(round(T / dt))), A, 0.0)  # one-sample ramps either side
     r = hic(t, a, window=0.015)
-    assert r.value == pytest.approx(trapezoid_hic(A, T, dt), rel=1e-9)
+    assert_close_to_scale(r.value, trapezoid_hic(A, T, dt), rel=PULSE, what="HIC of the trapezoid")
     # to first order HIC = 500 (1 + 0.4 dt / T): it converges to the exact 500 from above, linearly in dt
     assert 500.0 < r.value <= 500.0 * (1 + 0.45 * dt / T)
 
@@ -218,13 +220,15 @@ def test_triangle_hic_matches_the_closed_form(A, T):
         # the hand derivation, confirmed by an independent numerical maximisation of the window functional
         f = triangle_window_functional(A, T)
         found, found_len = brute_force_max(f, 0.0, T, capped_window=window if 4 * T / 7 > window else None)
-        assert found == pytest.approx(expect, rel=1e-8) and found_len == pytest.approx(L, rel=1e-5)
+        # (the test's own derivation against Nelder-Mead: the optimiser's tolerance, not the product's)
+        assert_close_to_scale(found, expect, rel=1e-8, what="derivation against Nelder-Mead")
+        assert found_len == pytest.approx(L, rel=1e-5)
         # three samples represent the triangle exactly; so do 2001 (peak on a sample, uniform fast path)
         for n in (3, 2001):
             t = np.linspace(0.0, T, n)
             a = A * (1 - np.abs(2 * t / T - 1))
             r = hic(t, a, window=window)
-            assert r.value == pytest.approx(expect, rel=1e-9)
+            assert_close_to_scale(r.value, expect, rel=PULSE, what=f"HIC of the triangle, {n} samples")
             assert r.t2 - r.t1 == pytest.approx(L, rel=1e-9)
             assert (r.t1 + r.t2) / 2 == pytest.approx(T / 2, rel=1e-9)
 
@@ -254,11 +258,13 @@ def test_half_sine_hic_matches_the_closed_form(T, window):
         return ((A * T / math.pi) * (np.cos(math.pi * t1 / T) - np.cos(math.pi * t2 / T))) ** 2.5 / (t2 - t1) ** 1.5
 
     found, found_len = brute_force_max(f, 0.0, T, capped_window=window if L >= window else None)
-    assert found == pytest.approx(expect, rel=1e-8) and found_len == pytest.approx(L, rel=1e-5)
+    # (the test's own derivation against Nelder-Mead: the optimiser's tolerance, not the product's)
+    assert_close_to_scale(found, expect, rel=1e-8, what="derivation against Nelder-Mead")
+    assert found_len == pytest.approx(L, rel=1e-5)
     # the interpolant of n samples differs from the sine by O(n^-2): 8001 samples are well inside 1e-6
     t = np.linspace(0.0, T, 8001)
     r = hic(t, A * np.sin(math.pi * t / T), window=window)
-    assert r.value == pytest.approx(expect, rel=1e-6)
+    assert_close_to_scale(r.value, expect, rel=1e-6, what="HIC of the sampled sine (the interpolant's error)")
     assert r.t2 - r.t1 == pytest.approx(L, rel=1e-5)
     assert (r.t1 + r.t2) / 2 == pytest.approx(T / 2, rel=1e-6)
 
@@ -269,7 +275,7 @@ def test_half_sine_hic_on_a_non_uniform_grid():
     u = np.linspace(0.0, 1.0, 8001)
     t = T * (u + 0.02 * np.sin(2 * math.pi * 7 * u) / (2 * math.pi * 7))  # smoothly non-uniform, monotone
     r = hic(t, A * np.sin(math.pi * t / T), window=window)
-    assert r.value == pytest.approx(expect, rel=1e-6)
+    assert_close_to_scale(r.value, expect, rel=1e-6, what="HIC of the sampled sine (the interpolant's error)")
 
 
 @pytest.mark.parametrize("A", [20.0, 45.0])
@@ -279,7 +285,7 @@ def test_long_square_pulse_the_window_cap_binds(A):
     a = [0.0, 0.0, A, A, 0.0, 0.0]
     for window in (0.015, 0.036):
         r = hic(t, a, window=window)
-        assert r.value == pytest.approx(A**2.5 * window, rel=1e-11)
+        assert_close_to_scale(r.value, A**2.5 * window, rel=PULSE, what="HIC at the cap")
         assert r.t2 - r.t1 == pytest.approx(window, rel=1e-11)
         assert 0.0 <= r.t1 and r.t2 <= 0.06 + 1e-15
     # sampled uniformly (one-sample ramps) the cap binds too, the window lies on the plateau
@@ -287,7 +293,7 @@ def test_long_square_pulse_the_window_cap_binds(A):
     k = np.arange(-50, 801)
     a = np.where((k >= 0) & (k <= 600), A, 0.0)
     r = hic(k * dt, a, window=0.015)
-    assert r.value == pytest.approx(A**2.5 * 0.015, rel=1e-11)
+    assert_close_to_scale(r.value, A**2.5 * 0.015, rel=PULSE, what="HIC at the cap, sampled")
 
 
 @st.composite
@@ -313,33 +319,33 @@ def test_hic_is_the_exact_maximum_over_all_windows(pulse, window):
     r = hic(t, a, window=window)
     ref = hic_reference(t, a, window=window)
     assert r.value >= 0.0
-    assert ref.value <= r.value * (1 + 1e-12)  # sample-endpoint windows are a subset
+    assert_not_above(ref.value, r.value, r.value, PULSE, what="reference")  # sample-endpoint windows are a subset
     if r.value == 0.0:  # only when the interpolant vanishes (a value at a jump has no duration)
         assert hic_dense(t, a, window, m=4) == 0.0
         return
     # the window is feasible and attains the value (independent closed-form integral of the interpolant)
     assert t[0] <= r.t1 < r.t2 <= t[-1] and r.t2 - r.t1 <= window * (1 + 1e-9)
-    assert hic_of_window(t, a, r.t1, r.t2) == pytest.approx(r.value, rel=1e-9)
+    assert_close_to_scale(hic_of_window(t, a, r.t1, r.t2), r.value, rel=PULSE, what="HIC of the window")
     # with the window's ends inserted as samples, the direct sample-window reference recovers it (a cap window
     # may end a few ulps past the reference's own length rule, hence the 1e-10 wider cap)
     if np.all(np.diff(t) > 0):
         tt = np.sort(np.concatenate((t, [r.t1, r.t2])))
         ref_at = hic_reference(tt, np.interp(tt, t, np.abs(a)), window=window * (1 + 1e-10))
-        assert ref_at.value == pytest.approx(r.value, rel=1e-9)
+        assert_close_to_scale(ref_at.value, r.value, rel=PULSE, what="reference with the window's ends")
     # nothing better exists: a dense brute force never exceeds it and converges to it
     dense = hic_dense(t, a, window, m=32)
-    assert dense <= r.value * (1 + 1e-9)
-    assert dense >= r.value * (1 - 3e-3)
+    assert_not_above(dense, r.value, r.value, PULSE, what="brute force")
+    assert_not_below(dense, r.value, r.value, 3e-3, what="brute force (its convergence, not an accuracy)")
 
 
 @given(pulse=pl_pulses(), shift=st.floats(-0.2, 0.2), scale=st.floats(0.05, 20.0))
 def test_hic_invariants(pulse, shift, scale):
     t, a = pulse
     r = hic(t, a, window=0.015)
-    assert hic(t + shift, a, window=0.015).value == pytest.approx(r.value, rel=1e-9, abs=1e-300)
-    assert hic(t, scale * a, window=0.015).value == pytest.approx(scale**2.5 * r.value, rel=1e-9, abs=1e-300)
-    assert hic(t, -a, window=0.015).value == pytest.approx(r.value, rel=1e-12, abs=1e-300)  # |a| is used
-    assert hic(t, a, window=0.036).value >= r.value * (1 - 1e-12)  # a longer cap never lowers it
+    assert_close_to_scale(hic(t + shift, a, window=0.015).value, r.value, rel=PULSE, what="shifted")
+    assert_close_to_scale(hic(t, scale * a, window=0.015).value, scale**2.5 * r.value, rel=PULSE, what="scaled")
+    assert_close_to_scale(hic(t, -a, window=0.015).value, r.value, rel=SAME, what="sign")  # |a| is used
+    assert_not_below(hic(t, a, window=0.036).value, r.value, r.value, PULSE, what="HIC36")  # never below HIC15
 
 
 def test_hic_rejects_rounding_artefacts_of_near_empty_windows():
@@ -350,17 +356,18 @@ def test_hic_rejects_rounding_artefacts_of_near_empty_windows():
                   -1.0791087592999118e-93, 6.1814000725523428, -25.874925363068026, 96.810832644210222,
                   2.0364481480969943, 7.6383067092781474, 1e-12, 4.0, -2.6687270368436984, 145.48328247282095])
     r = hic(t, a, window=0.015)
-    assert r.value == pytest.approx(hic(t + 0.05, a, window=0.015).value, rel=1e-12)
+    assert_close_to_scale(r.value, hic(t + 0.05, a, window=0.015).value, rel=PULSE, what="shifted")
     assert r.value <= np.max(np.abs(a)) ** 2.5 * 0.015
     dense = hic_dense(t, a, 0.015, m=64)
-    assert dense <= r.value * (1 + 1e-9) and dense >= r.value * (1 - 1e-3)
+    assert_not_above(dense, r.value, r.value, PULSE, what="brute force")
+    assert_not_below(dense, r.value, r.value, 1e-3, what="brute force (its convergence, not an accuracy)")
 
 
 def test_hic_of_zero_and_of_a_record_shorter_than_the_window():
     z = hic([0.0, 0.01, 0.02], [0.0, 0.0, 0.0])
     assert z.value == 0.0 and z.t1 is None and z.t2 is None
     r = hic([0.0, 0.001], [10.0, 10.0], window=0.015)  # 10 g for 1 ms: 0.001 * 10^2.5
-    assert r.value == pytest.approx(0.001 * 10**2.5, rel=1e-12)
+    assert_close_to_scale(r.value, 0.001 * 10**2.5, rel=PULSE, what="HIC of a short record")
 
 
 # ------------------------------------------------------------------------------------------ clips
@@ -382,8 +389,9 @@ def test_clip_of_a_half_sine(T):
     t = np.linspace(0.0, T, 6001)
     r = clip(t, D * np.sin(math.pi * t / T))
     expect = D * math.cos(math.pi * 0.0015 / T)
-    assert r.continuous == pytest.approx(expect, rel=1e-6)
-    assert r.cumulative == pytest.approx(expect, rel=1e-6)
+    # 6001 samples of the sine: the interpolant's own error, not an accuracy
+    assert_close_to_scale(r.continuous, expect, D, 1e-6, what="continuous clip of the sampled sine")
+    assert_close_to_scale(r.cumulative, expect, D, 1e-6, what="cumulative clip of the sampled sine")
     assert r.t_start == pytest.approx(T / 2 - 0.0015, rel=1e-5)
 
 
@@ -391,8 +399,8 @@ def test_clip_of_a_triangle_is_exact():
     # the width of {d >= c} is T (1 - c / D): 3 ms at c = D (1 - 0.003 / T)
     D, T = 250.0, 0.012
     r = clip([0.0, T / 2, T], [0.0, D, 0.0])
-    assert r.continuous == pytest.approx(D * (1 - 0.003 / T), rel=1e-12)
-    assert r.cumulative == pytest.approx(D * (1 - 0.003 / T), rel=1e-12)
+    assert_close_to_scale(r.continuous, D * (1 - 0.003 / T), D, PULSE, what="continuous clip")
+    assert_close_to_scale(r.cumulative, D * (1 - 0.003 / T), D, PULSE, what="cumulative clip")
     assert r.t_start == pytest.approx(T / 2 - 0.0015, rel=1e-12)
 
 
@@ -402,8 +410,8 @@ def test_continuous_and_cumulative_clips_differ_on_two_peaks():
     t = [0.0, 0.0, 0.002, 0.002, 0.003, 0.003, 0.005, 0.005, 0.01]
     d = [0.0, 50.0, 50.0, 10.0, 10.0, 40.0, 40.0, 0.0, 0.0]
     r = clip(t, d)
-    assert r.continuous == pytest.approx(10.0, rel=1e-12)
-    assert r.cumulative == pytest.approx(40.0, rel=1e-12)
+    assert_close_to_scale(r.continuous, 10.0, 50.0, PULSE, what="continuous clip")
+    assert_close_to_scale(r.cumulative, 40.0, 50.0, PULSE, what="cumulative clip")
 
 
 @given(pulse=pl_pulses(min_n=4), duration=st.sampled_from([0.001, 0.003]))
@@ -414,7 +422,10 @@ def test_clip_levels_satisfy_their_definition(pulse, duration):
             clip(t, d, duration=duration)
         return
     r = clip(t, d, duration=duration)
-    assert d.min() - 1e-9 <= r.continuous <= r.cumulative + 1e-9 <= d.max() + 2e-9
+    scale = float(np.max(np.abs(d)))
+    assert_not_below(r.continuous, d.min(), scale, PULSE, what="continuous clip against the lowest value")
+    assert_not_above(r.continuous, r.cumulative, scale, PULSE, what="continuous clip against the cumulative one")
+    assert_not_above(r.cumulative, d.max(), scale, PULSE, what="cumulative clip against the highest value")
     span = float(np.ptp(d)) or 1.0
     for level, which in ((r.continuous, 0), (r.cumulative, 1)):
         at = superlevel(t, d, level)[which]
@@ -438,10 +449,10 @@ def test_olc_of_a_constant_deceleration(A, v0):
     v, x = v0 - A * t, v0 * t - A * t * t / 2
     r = occupant_load_criterion(t, v, x, v0=v0)
     assert r is not None
-    assert r.value == pytest.approx(60 / 47 * A, rel=1e-10)
+    assert_close_to_scale(r.value, 60 / 47 * A, rel=PULSE, what="OLC")
     assert r.t1 == pytest.approx(t1, rel=1e-10) and r.t2 == pytest.approx(t2, rel=1e-10)
     s = severity(t, np.full(t.size, -A), impact_speed=v0, **RAW)
-    assert s["olc"].value == pytest.approx(60 / 47 * A, rel=1e-10)
+    assert_close_to_scale(s["olc"].value, 60 / 47 * A, rel=PULSE, what="OLC through severity")
     assert s["olc"].extra == {"t1": pytest.approx(t1, rel=1e-10), "t2": pytest.approx(t2, rel=1e-10)}
 
 
@@ -457,7 +468,7 @@ def test_olc_of_a_vehicle_that_stops_before_the_occupant_is_restrained():
     t = np.concatenate(([-0.01], np.linspace(0.0, tp, 1001), np.linspace(tp, 0.3, 1001)))
     a = np.concatenate(([0.0], np.full(1001, -A), np.zeros(1001)))
     r = severity(t, a, impact_speed=v0, **RAW)
-    assert r["olc"].value == pytest.approx(v0 / dt21, rel=1e-10)
+    assert_close_to_scale(r["olc"].value, v0 / dt21, rel=PULSE, what="OLC")
     assert r["olc"].time == pytest.approx(t1 + dt21, rel=1e-10)
 
 
@@ -482,16 +493,17 @@ def test_half_sine_deceleration_kinematics_in_closed_form():
     t = np.concatenate(([-0.01, -0.005], np.linspace(0.0, T, n + 1), np.linspace(T, 0.2, 201)[1:]))
     d = np.where((t >= 0) & (t <= T), D * np.sin(math.pi * np.clip(t, 0.0, T) / T), 0.0)
     r = severity(t, -d, impact_speed=v0, **RAW)
-    assert r["peak_deceleration"].value == pytest.approx(D, rel=1e-12)
+    assert_close_to_scale(r["peak_deceleration"].value, D, rel=PULSE, what="peak (a sample)")
     assert r["peak_deceleration"].time == pytest.approx(T / 2, rel=1e-12)
-    assert r["delta_v"].value == pytest.approx(dv, rel=1e-7)
+    # the interpolant of 16,000 samples against the sine: its own O(n^-2) error, not an accuracy
+    assert_close_to_scale(r["delta_v"].value, dv, rel=1e-7, what="delta-v")
     assert r["time_of_zero_velocity"].value == pytest.approx(t0, rel=1e-7)
-    assert r["dynamic_crush"].value == pytest.approx(crush, rel=1e-7)
+    assert_close_to_scale(r["dynamic_crush"].value, crush, rel=1e-7, what="crush")
     assert r["dynamic_crush"].time == pytest.approx(t0, rel=1e-7)
-    assert r["rebound_velocity"].value == pytest.approx(rebound, rel=1e-7)
-    assert r["coefficient_of_restitution"].value == pytest.approx(rebound / v0, rel=1e-7)
+    assert_close_to_scale(r["rebound_velocity"].value, rebound, rel=1e-7, what="rebound")
+    assert_close_to_scale(r["coefficient_of_restitution"].value, rebound / v0, rel=1e-7, what="restitution")
     # ESW: the constant deceleration that stops v0 within the dynamic crush
-    assert r["equivalent_square_wave"].value == pytest.approx(v0**2 / (2 * crush), rel=1e-7)
+    assert_close_to_scale(r["equivalent_square_wave"].value, v0**2 / (2 * crush), rel=1e-7, what="ESW")
 
 
 def test_square_wave_is_its_own_equivalent_square_wave():
@@ -501,10 +513,10 @@ def test_square_wave_is_its_own_equivalent_square_wave():
     t = [-0.01, 0.0, 0.0, T, T, 0.15]
     a = [0.0, 0.0, -A, -A, 0.0, 0.0]
     r = severity(t, a, impact_speed=v0, **RAW)
-    assert r["dynamic_crush"].value == pytest.approx(A * T**2 / 2, rel=1e-12)
+    assert_close_to_scale(r["dynamic_crush"].value, A * T**2 / 2, rel=PULSE, what="crush")
     assert r["time_of_zero_velocity"].value == pytest.approx(T, rel=1e-9)
-    assert r["equivalent_square_wave"].value == pytest.approx(A, rel=1e-12)
-    assert r["delta_v"].value == pytest.approx(v0, rel=1e-12)
+    assert_close_to_scale(r["equivalent_square_wave"].value, A, rel=PULSE, what="ESW")
+    assert_close_to_scale(r["delta_v"].value, v0, rel=PULSE, what="delta-v")
     assert r["rebound_velocity"].value == 0.0 and r["coefficient_of_restitution"].value == 0.0
     assert r["clip3ms_continuous"].value == A and r["clip3ms_cumulative"].value == A
 
@@ -512,7 +524,7 @@ def test_square_wave_is_its_own_equivalent_square_wave():
 def test_a_pulse_that_never_stops_the_car():
     t = np.linspace(-0.01, 0.1, 1101)
     r = severity(t, np.where(t >= 0, -50.0, 0.0), impact_speed=15.0, **RAW)  # 50 m/s^2 for 0.1 s: 5 of 15 m/s
-    assert r["delta_v"].value == pytest.approx(5.0, rel=1e-12)
+    assert_close_to_scale(r["delta_v"].value, 5.0, 15.0, PULSE, what="delta-v, of the impact speed")
     for name in ("time_of_zero_velocity", "dynamic_crush", "rebound_velocity", "coefficient_of_restitution",
                  "equivalent_square_wave"):
         assert r[name].value is None, name
@@ -554,13 +566,13 @@ def test_integration_recovers_the_crush_of_random_piecewise_linear_pulses(pulse,
     t, a = np.append(t, t[-1] + 0.05), np.append(a, a[-1])  # long enough for the 50 ms ASI average
     r = severity(t, a, impact_speed=v0, **RAW)
     crush, t_crush, vmin = exact_kinematics(t, a, v0)
-    assert r["delta_v"].value == pytest.approx(v0 - vmin, rel=1e-9, abs=1e-12)
+    assert_close_to_scale(r["delta_v"].value, v0 - vmin, v0, PULSE, what="delta-v, of the impact speed")
     if r["time_of_zero_velocity"].value is None:
-        assert vmin > -1e-9
+        assert_not_below(vmin, 0.0, v0, PULSE, what="the lowest velocity, when it never stops")
     else:
-        assert r["dynamic_crush"].value == pytest.approx(crush, rel=1e-9)
+        assert_close_to_scale(r["dynamic_crush"].value, crush, rel=PULSE, what="crush")
         assert r["dynamic_crush"].time == pytest.approx(t_crush, rel=1e-6, abs=1e-9)
-        assert r["equivalent_square_wave"].value == pytest.approx(v0**2 / (2 * crush), rel=1e-9)
+        assert_close_to_scale(r["equivalent_square_wave"].value, v0**2 / (2 * crush), rel=PULSE, what="ESW")
 
 
 # ------------------------------------------------------------------------------------------- ASI
@@ -571,7 +583,7 @@ def test_asi_of_a_constant_acceleration(method):
     # 6 g throughout: every filter leaves a constant as it is, so ASI = 6 g / 12 g = 0.5 (class A)
     t = np.arange(-500, 3000) * 1e-4
     r = severity(t, np.full(t.size, -6 * G0), impact_speed=10.0, asi_method=method)
-    assert r["asi"].value == pytest.approx(0.5, rel=1e-9)
+    assert_close_to_scale(r["asi"].value, 0.5, rel=PULSE, what="ASI")
     assert r["asi"].extra["class"] == "A" and r["asi"].extra["limit"] == 12 * G0 and r["asi"].cfc == 180
 
 
@@ -580,7 +592,7 @@ def test_asi_1998_moving_average_closed_forms():
     t = [-0.01, 0.0, 0.0, 0.2, 0.2, 0.3]
     a = [0.0, 0.0, -8 * G0, -8 * G0, 0.0, 0.0]
     r = severity(t, a, impact_speed=30.0, **RAW)
-    assert r["asi"].value == pytest.approx(8 / 12, rel=1e-12)
+    assert_close_to_scale(r["asi"].value, 8 / 12, rel=PULSE, what="ASI of the plateau")
     assert r["asi"].extra["window_end"] - r["asi"].time == pytest.approx(0.05, rel=1e-12)
     # half sine D sin(pi t / T), T > 50 ms: the centred window holds (2 D T / pi) sin(pi 0.05 / (2 T))
     D, delta = 300.0, 0.05
@@ -589,13 +601,15 @@ def test_asi_1998_moving_average_closed_forms():
         a = -D * np.sin(math.pi * np.clip(t, 0.0, T) / T)
         r = acceleration_severity_index(t, a, average=delta)
         expect = 2 * D * T / math.pi * math.sin(math.pi * delta / (2 * T)) / delta / ASI_LIMITS["x"]
-        assert r.value == pytest.approx(expect, rel=1e-7)
+        # 20,001 samples of the sine: the interpolant's own error, not an accuracy
+        assert_close_to_scale(r.value, expect, rel=1e-7, what="ASI of the sampled sine")
         assert r.time == pytest.approx(T / 2 - delta / 2, rel=1e-6)
     # shorter than the window: the whole pulse fits, (2 D T / pi) / delta
     T = 0.03
     t = np.concatenate(([-0.01], np.linspace(0.0, T, 20001), [0.3]))
     r = acceleration_severity_index(t, -D * np.sin(math.pi * np.clip(t, 0.0, T) / T), average=delta)
-    assert r.value == pytest.approx(2 * D * T / math.pi / delta / ASI_LIMITS["x"], rel=1e-7)
+    assert_close_to_scale(r.value, 2 * D * T / math.pi / delta / ASI_LIMITS["x"], rel=1e-7,
+                          what="ASI of the sampled sine (the interpolant's error)")
 
 
 @pytest.mark.parametrize("constants", sorted(CORNER_CONSTANTS))
@@ -616,7 +630,7 @@ def test_asi_2010_matches_an_independent_filter_chain(constants):
     z = signal.filtfilt(b2, a2, y, padtype="odd", padlen=min(5000, t.size - 1))
     expect = np.max(np.abs(z[t >= 0])) / (12 * G0)
     r = severity(t, a, impact_speed=12.0, constants=constants)
-    assert r["asi"].value == pytest.approx(expect, rel=1e-9)
+    assert_close_to_scale(r["asi"].value, expect, rel=PULSE, what="ASI against scipy's filter chain")
     assert r["asi"].extra["method"] == "en1317-2010"
 
 
@@ -626,7 +640,7 @@ def test_asi_classes_and_limits():
         r = acceleration_severity_index([0.0, 0.1], [-level, -level], limit=1.0, average=None)
         assert r.value == level and r.class_ == cls
     r = acceleration_severity_index([0.0, 0.1], [4.5 * G0, 4.5 * G0], limit=ASI_LIMITS["y"], average=None)
-    assert r.value == pytest.approx(0.5, rel=1e-15)
+    assert_close_to_scale(r.value, 0.5, rel=PULSE, what="ASI, y")
 
 
 # ---------------------------------------------------------------------------- filters and results
@@ -652,29 +666,33 @@ def test_each_metric_records_and_uses_its_cfc():
     for cfc in (60, 600):
         peak = severity(t, a, impact_speed=13.0, cfc=cfc)["peak_deceleration"]
         assert peak.cfc == cfc
-        assert peak.value == pytest.approx(np.max(-cfc_filter(a, dt, cfc)[after]), rel=1e-12)
+        assert_close_to_scale(peak.value, np.max(-cfc_filter(a, dt, cfc)[after]), rel=SAME, what=f"CFC {cfc} peak")
     unfiltered = severity(t, a, impact_speed=13.0, **RAW)
     assert all(m.cfc is None for m in unfiltered.metrics.values())
-    assert unfiltered["peak_deceleration"].value == pytest.approx(np.max(-a[after]), rel=1e-15)
+    assert_close_to_scale(unfiltered["peak_deceleration"].value, np.max(-a[after]), rel=SAME, what="raw peak")
     assert unfiltered["peak_deceleration"].value > r["peak_deceleration"].value  # the noise is filtered out
     h = severity(t, a, impact_speed=13.0, hic_cfc=None)["hic15"]
     assert h.cfc is None
-    assert h.value == pytest.approx(hic(t[after], a[after] / G0, window=0.015).value, rel=1e-12)
+    assert_close_to_scale(h.value, hic(t[after], a[after] / G0, window=0.015).value, rel=SAME, what="HIC15")
     # five distinct classes: every metric is computed from, and records, its own
     cfcs = {"cfc": 1000, "integration_cfc": 60, "clip_cfc": 600, "hic_cfc": 180, "asi_cfc": 60}
     r = severity(t, a, impact_speed=13.0, asi_method="en1317-1998", **cfcs)
     f = {c: cfc_filter(a, dt, c)[after] for c in set(cfcs.values())}
     tz = t[after]
-    assert r["peak_deceleration"].cfc == 1000 and r["peak_deceleration"].value == pytest.approx(np.max(-f[1000]))
+    assert r["peak_deceleration"].cfc == 1000
+    assert_close_to_scale(r["peak_deceleration"].value, np.max(-f[1000]), rel=SAME, what="peak at CFC 1000")
     cl = clip(tz, -f[600])
-    assert r["clip3ms_continuous"].cfc == 600 and r["clip3ms_continuous"].value == pytest.approx(cl.continuous)
-    assert r["clip3ms_cumulative"].cfc == 600 and r["clip3ms_cumulative"].value == pytest.approx(cl.cumulative)
+    assert r["clip3ms_continuous"].cfc == 600 and r["clip3ms_cumulative"].cfc == 600
+    assert_close_to_scale(r["clip3ms_continuous"].value, cl.continuous, rel=SAME, what="continuous clip")
+    assert_close_to_scale(r["clip3ms_cumulative"].value, cl.cumulative, rel=SAME, what="cumulative clip")
     assert r["hic36"].cfc == 180
-    assert r["hic36"].value == pytest.approx(hic(tz, f[180] / G0, window=0.036).value, rel=1e-12)
+    assert_close_to_scale(r["hic36"].value, hic(tz, f[180] / G0, window=0.036).value, rel=SAME, what="HIC36")
     crush, _, _ = exact_kinematics(tz, f[60], 13.0)
-    assert r["dynamic_crush"].cfc == 60 and r["dynamic_crush"].value == pytest.approx(crush, rel=1e-9)
+    assert r["dynamic_crush"].cfc == 60
+    assert_close_to_scale(r["dynamic_crush"].value, crush, rel=PULSE, what="crush at CFC 60")
     asi = acceleration_severity_index(tz, f[60], average=0.05)
-    assert r["asi"].cfc == 60 and r["asi"].value == pytest.approx(asi.value, rel=1e-12)
+    assert r["asi"].cfc == 60
+    assert_close_to_scale(r["asi"].value, asi.value, rel=SAME, what="ASI at CFC 60")
 
 
 def test_severity_result_structure():

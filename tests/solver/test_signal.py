@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
 from scipy import signal
 
 from solver import (
@@ -18,6 +17,8 @@ from solver import (
     integrate,
     remove_bias,
 )
+
+from ..accuracy import PULSE, SAME, assert_close_to_scale
 
 CONSTANTS = sorted(CORNER_CONSTANTS)
 # J211-1 / ISO 6487 frequency-response corridor per class: F_H = CFC, F_N, and the stop-band floor g [dB]
@@ -63,26 +64,27 @@ def test_coefficients_are_the_j211_recursion(cfc, constants):
     for dt in RATES:
         b, a = cfc_coefficients(cfc, dt, constants)
         a0, a1, a2, b1, b2 = j211_definition(cfc, dt, CORNER_CONSTANTS[constants])
-        assert_allclose(b, [a0, a1, a2], rtol=1e-13)
-        assert_allclose(a, [1.0, -b1, -b2], rtol=1e-13)
+        assert_close_to_scale(b, [a0, a1, a2], rel=SAME, what=f"b at dt = {dt}")
+        assert_close_to_scale(a, [1.0, -b1, -b2], rel=SAME, what=f"a at dt = {dt}")
         # the same bilinear, pre-warped Butterworth as scipy's design at omega_d
         bs, as_ = signal.butter(2, cfc * CORNER_CONSTANTS[constants], fs=1 / dt)
-        assert_allclose(b, bs, rtol=1e-10)
-        assert_allclose(a, as_, rtol=1e-10, atol=1e-14)
-        assert b.sum() / a.sum() == pytest.approx(1.0, abs=1e-11)  # 1 - b1 - b2 cancels: ~1e-12 at 100 kHz
+        assert_close_to_scale(b, bs, rel=PULSE, what=f"b against scipy at dt = {dt}")
+        assert_close_to_scale(a, as_, rel=PULSE, what=f"a against scipy at dt = {dt}")
+        # 1 - b1 - b2 cancels: ~1e-12 at 100 kHz
+        assert_close_to_scale(b.sum() / a.sum(), 1.0, rel=PULSE, what=f"DC gain at dt = {dt}")
 
 
 def test_corner_constants():
     assert CFC_CLASSES == (60, 180, 600, 1000)
     assert CORNER_CONSTANTS["j211"] == 2.0775
-    assert CORNER_CONSTANTS["iso6487"] == pytest.approx(2.083333333333333, rel=1e-15)
+    assert_close_to_scale(CORNER_CONSTANTS["iso6487"], 2.083333333333333, rel=SAME, what="ISO 6487 constant")
 
 
 @pytest.mark.parametrize("padding", ["odd", "even", "constant"])
 def test_dc_gain_is_one(padding):
     for cfc in CFC_CLASSES:
         y = cfc_filter(np.full(3000, -3.25), 1e-4, cfc, padding=padding)
-        assert_allclose(y, -3.25, rtol=0, atol=1e-12)
+        assert_close_to_scale(y, -3.25, rel=PULSE, what=f"CFC {cfc}")
 
 
 @pytest.mark.parametrize("constants", CONSTANTS)
@@ -111,7 +113,8 @@ def test_gain_of_a_filtered_sinusoid(cfc, constants):
     for f, lo, hi in ((0.25 * fh, -0.5, 0.5), (fh, -1.0, 0.5), (fn, -4.0, 0.5), (2 * fn, -math.inf, 0.5 - 9)):
         ratio, phase = measured_gain(cfc, dt, constants, f)
         expected = 10 ** (two_pass_gain_db(cfc, dt, constants, [f])[0] / 20)
-        assert ratio == pytest.approx(expected, rel=1e-6)
+        # a gain fitted to 0.4 s of the filtered sinusoid: the fit's tolerance, not an accuracy
+        assert_close_to_scale(ratio, expected, rel=1e-6, what=f"gain at {f} Hz")
         assert lo <= 20 * math.log10(ratio) <= hi
         assert abs(phase) < 1e-6  # zero phase
 
@@ -140,20 +143,22 @@ def test_padding_choices_differ_only_near_the_ends():
     x = 40 * np.sin(2 * math.pi * 9 * t) + 5 + rng.normal(0, 2, t.size)
     ys = {p: cfc_filter(x, dt, 60, padding=p) for p in ("odd", "even", "constant", "none")}
     middle = slice(600, -600)  # 60 ms from each end: the filter's transient has decayed by ~1e-14
+    scale = np.max(np.abs(ys["odd"]))
     for p in ("even", "constant", "none"):
-        assert_allclose(ys[p][middle], ys["odd"][middle], rtol=0, atol=1e-9)
+        assert_close_to_scale(ys[p][middle], ys["odd"][middle], scale, PULSE, what=f"{p} padding in the middle")
         assert np.max(np.abs(ys[p][:20] - ys["odd"][:20])) > 1e-6
     # "none" is the bare recursion from a zero state
     b, a = cfc_coefficients(60, dt)
     bare = signal.lfilter(b, a, signal.lfilter(b, a, x)[::-1])[::-1]
-    assert_allclose(ys["none"], bare, rtol=0, atol=1e-12)
+    assert_close_to_scale(ys["none"], bare, rel=SAME, what="the bare recursion")
 
 
 def test_pad_time_is_clipped_to_the_record():
     x = np.linspace(0.0, 1.0, 20)
     y = cfc_filter(x, 1e-4, 60, pad_time=1.0)
     assert y.shape == x.shape and np.all(np.isfinite(y))
-    assert_allclose(cfc_filter(x, 1e-4, 60, pad_time=0.0), cfc_filter(x, 1e-4, 60, pad_time=1e-4))
+    assert_close_to_scale(cfc_filter(x, 1e-4, 60, pad_time=0.0), cfc_filter(x, 1e-4, 60, pad_time=1e-4), rel=SAME,
+                          what="no padding is one sample's")
 
 
 @pytest.mark.parametrize(("kwargs", "name"), [
@@ -189,11 +194,12 @@ def test_remove_bias():
     t = np.linspace(-0.05, 0.1, 1501)
     x = np.where(t >= 0, -300 * np.sin(np.pi * np.clip(t, 0, 0.08) / 0.08), 0.0) + 0.37
     y, bias = remove_bias(t, x)
-    assert bias == pytest.approx(0.37, rel=1e-14)
-    assert_allclose(y[t < 0], 0.0, atol=1e-14)
+    scale = np.max(np.abs(x))
+    assert_close_to_scale(bias, 0.37, scale, SAME, what="bias")
+    assert_close_to_scale(y[t < 0], 0.0, scale, SAME, what="pre-impact samples")
     y2, bias2 = remove_bias(t, x + np.where(t < -0.03, 5.0, 0.0), start=-0.03)
-    assert bias2 == pytest.approx(0.37, rel=1e-14)
-    assert_allclose(y2[t >= -0.03], y[t >= -0.03], atol=1e-13)
+    assert_close_to_scale(bias2, 0.37, scale, SAME, what="bias of a window")
+    assert_close_to_scale(y2[t >= -0.03], y[t >= -0.03], scale, SAME, what="a window's bias removed")
     with pytest.raises(ValueError, match="window"):
         remove_bias(t, x, start=0.2, end=0.3)
     with pytest.raises(ValueError, match="same length"):
@@ -218,10 +224,10 @@ def test_integrate_constant_deceleration_stops_at_closed_form():
     stop = v0 / a
     t = np.concatenate((np.linspace(0.0, stop, 137), [stop + 0.01]))
     v, x = integrate(t, np.full(t.size, -a), v0=v0, x0=0.2)
-    assert v[136] == pytest.approx(0.0, abs=1e-12)
-    assert x[136] - 0.2 == pytest.approx(v0**2 / (2 * a), rel=1e-12)
-    assert_allclose(v, v0 - a * t, rtol=0, atol=1e-12)
-    assert_allclose(x, 0.2 + v0 * t - a * t**2 / 2, rtol=0, atol=1e-12)
+    assert_close_to_scale(v[136], 0.0, v0, PULSE, what="velocity at the stop")
+    assert_close_to_scale(x[136] - 0.2, v0**2 / (2 * a), rel=PULSE, what="stopping distance")
+    assert_close_to_scale(v, v0 - a * t, rel=PULSE, what="velocity")
+    assert_close_to_scale(x, 0.2 + v0 * t - a * t**2 / 2, rel=PULSE, what="displacement")
 
 
 def test_integrate_half_sine_to_1e9():
@@ -232,8 +238,9 @@ def test_integrate_half_sine_to_1e9():
     w = np.pi / dur
     v_exact = v0 - amp / w * (1 - np.cos(w * t))
     x_exact = v0 * t - amp / w * (t - np.sin(w * t) / w)
-    assert_allclose(v, v_exact, rtol=0, atol=1e-9 * v0)
-    assert_allclose(x, x_exact, rtol=0, atol=1e-9 * np.abs(x_exact).max())
+    # the interpolant of 40,001 samples against the sine: its own O(dt^2) error (8e-10 here), not an accuracy
+    assert_close_to_scale(v, v_exact, v0, 1e-9, what="velocity")
+    assert_close_to_scale(x, x_exact, rel=1e-9, what="displacement")
 
 
 def triangle_exact(t, v0, amp, tp, dur):
@@ -259,16 +266,16 @@ def test_integrate_is_exact_for_piecewise_linear_pulses():
     a = np.interp(t, [0.0, tp, dur, 0.12], [0.0, -amp, 0.0, 0.0])
     v, x = integrate(t, a, v0=v0)
     ve, xe = triangle_exact(t, v0, amp, tp, dur)
-    assert_allclose(v, ve, rtol=0, atol=1e-12 * v0)
-    assert_allclose(x, xe, rtol=0, atol=1e-12)
+    assert_close_to_scale(v, ve, v0, PULSE, what="velocity")
+    assert_close_to_scale(x, xe, rel=PULSE, what="displacement")
 
 
 def test_integrate_jump_at_a_repeated_time():
     t = np.array([0.0, 0.01, 0.01, 0.05, 0.05, 0.07])
     a = np.array([0.0, 0.0, -300.0, -300.0, 0.0, 0.0])
     v, x = integrate(t, a, v0=15.0)
-    assert_allclose(v, [15.0, 15.0, 15.0, 3.0, 3.0, 3.0], rtol=1e-14)
-    assert x[3] == pytest.approx(0.15 + 15 * 0.04 - 150 * 0.04**2, rel=1e-14)
-    assert x[5] == pytest.approx(x[3] + 3 * 0.02, rel=1e-14)
+    assert_close_to_scale(v, [15.0, 15.0, 15.0, 3.0, 3.0, 3.0], rel=PULSE, what="velocity")
+    assert_close_to_scale(x[3], 0.15 + 15 * 0.04 - 150 * 0.04**2, x[5], PULSE, what="displacement at the jump's end")
+    assert_close_to_scale(x[5], x[3] + 3 * 0.02, rel=PULSE, what="final displacement")
     with pytest.raises(ValueError, match="v0"):
         integrate(t, a, v0=np.inf)
