@@ -11,6 +11,7 @@ import pytest
 from service.schemas import PAPER_EXAMPLE, Scenario
 from solver import PEAK_KEYS, modal_analysis, paper_model, simulate
 
+from ..accuracy import ENERGY, SAME, assert_close_to_scale
 from ..conftest import wait_done
 
 PROBLEM = "application/problem+json"
@@ -43,14 +44,15 @@ def test_post_accepts_then_succeeds_with_the_paper_metrics(client):
     for b in ("bumper_beam", "crash_box_left", "crash_box_right", "chassis"):
         assert set(PEAK_KEYS) <= set(done["metrics"][b])
     ch = done["metrics"]["chassis"]
-    assert ch["max_displacement"] == pytest.approx(0.33708, rel=1e-4)
+    assert_close_to_scale(ch["max_displacement"], 0.33708, rel=1e-4, what="README's figure, to its digits")
     assert ch["t_max_displacement"] == pytest.approx(0.1563, rel=1e-3)
-    assert ch["max_velocity"] == pytest.approx(3.7346, rel=1e-4)
-    assert ch["max_acceleration"] == pytest.approx(77.60, rel=1e-4)
-    assert ch["min_acceleration"] == pytest.approx(-84.18, rel=1e-4)
+    assert_close_to_scale(ch["max_velocity"], 3.7346, rel=1e-4, what="docs' figure, to its digits")
+    assert_close_to_scale(ch["max_acceleration"], 77.60, rel=1e-4, what="docs' figure, to its digits")
+    assert_close_to_scale(ch["min_acceleration"], -84.18, rel=1e-4, what="docs' figure, to its digits")
     assert set(done["metrics"]["elements"]) == {"beam_box_left", "beam_box_right", "box_chassis_left",
                                                 "box_chassis_right", "chassis_ground_left", "chassis_ground_right"}
-    assert done["metrics"]["energy"]["max_abs_residual"] <= 1e-9 * done["metrics"]["energy"]["max_external_work"]
+    assert_close_to_scale(done["metrics"]["energy"]["max_abs_residual"], 0.0,
+                          done["metrics"]["energy"]["max_external_work"], ENERGY, what="residual")
 
 
 def test_wait_true_answers_201_with_the_finished_resource(client):
@@ -60,7 +62,7 @@ def test_wait_true_answers_201_with_the_finished_resource(client):
     assert body["done"] and body["state"] == "succeeded" and "retry-after" not in resp.headers
     exact = simulate(paper_model()).peaks.body("chassis")
     for k, v in exact.items():
-        assert body["metrics"]["chassis"][k] == pytest.approx(v, rel=1e-12)
+        assert_close_to_scale(body["metrics"]["chassis"][k], v, rel=SAME, what=k)
 
 
 def test_overrides_and_pulses_reach_the_solver(client):
@@ -75,7 +77,7 @@ def test_overrides_and_pulses_reach_the_solver(client):
     assert m["crash_box_left"]["max_displacement"] != pytest.approx(m["crash_box_right"]["max_displacement"], rel=1e-3)
     ts = client.get(f"/v1/simulations/{res['id']}/timeseries").json()
     assert len(ts["time"]) == 501 and ts["time"][-1] == pytest.approx(1.0)
-    assert ts["channels"]["chassis.velocity"][0] == pytest.approx(1.5)
+    assert_close_to_scale(ts["channels"]["chassis.velocity"][0], 1.5, rel=SAME, what="initial velocity")
 
 
 @pytest.mark.parametrize("pulse", ["half_sine", "haversine", "triangular", "rectangular"])
@@ -232,8 +234,8 @@ def test_modal_analysis_matches_the_solver(client):
     assert resp.status_code == 200
     body = resp.json()
     ref = modal_analysis(paper_model(M3=300.0, B3L=4000.0, B3R=4000.0))
-    assert [m["frequency_hz"] for m in body["modes"]] == pytest.approx(list(ref.frequencies_hz), rel=1e-12)
-    assert [m["damping_ratio"] for m in body["modes"]] == pytest.approx(list(ref.damping_ratios), rel=1e-12)
+    assert_close_to_scale([m["frequency_hz"] for m in body["modes"]], ref.frequencies_hz, ref.frequencies_hz, SAME)
+    assert_close_to_scale([m["damping_ratio"] for m in body["modes"]], ref.damping_ratios, ref.damping_ratios, SAME)
     assert len(body["poles"]) == 8
     assert_problem(client.post("/v1/analysis/modal", json={"vehicle": {"chassis": {"mass": -3}}}), 422,
                    "/vehicle/chassis/mass")
@@ -275,7 +277,7 @@ def test_derived_channels_equal_the_solver_to_rounding(scenario):
     energy_scale = float(np.max(np.abs(ref["energy.external_work"]))) + res.energy.initial
     for name in ref:
         scale = energy_scale if name.startswith("energy.") else float(np.max(np.abs(ref[name])))
-        assert np.max(np.abs(full[name] - ref[name])) <= 1e-14 * scale, name
+        assert_close_to_scale(full[name], ref[name], scale, SAME, what=name)
 
 
 def test_streamed_oversized_body_is_413(client):

@@ -8,6 +8,7 @@ import pytest
 
 from solver import camry_sdof
 
+from ..accuracy import PINNED, SAME, assert_close_to_scale
 from .test_api import assert_problem, post
 from .test_pulses_api import nhtsa, upload_ev5  # noqa: F401  (fixture)
 
@@ -49,11 +50,12 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
     sim = res["metrics"]["simulated"]
     assert sim["dynamic_crush"] == pytest.approx(truth["value"], rel=0.03)
     assert sim["time_of_dynamic_crush"] == pytest.approx(truth["time"], rel=0.05)
-    assert res["metrics"]["measured"]["dynamic_crush"] == pytest.approx(truth["value"], rel=1e-9)
+    assert_close_to_scale(res["metrics"]["measured"]["dynamic_crush"], truth["value"], rel=SAME, what="measured crush")
     # and the fitted scenario runs as a simulation with the same answer
     fitted = res["fitted_scenario"]
     node = fitted["model"]["elements"][0]
-    assert node["stiffness"] == k["value"] and fitted["impact"]["speed"] == pytest.approx(57.09 / 3.6)
+    assert node["stiffness"] == k["value"]
+    assert_close_to_scale(fitted["impact"]["speed"], 57.09 / 3.6, rel=SAME, what="impact speed")
     run = post(client, fitted, wait="true").json()
     assert run["state"] == "succeeded"
     im = run["metrics"]["impact"]
@@ -73,7 +75,7 @@ def test_acceleration_target_with_two_parameters(client, nhtsa):  # noqa: F811
     done = wait_calibration(client, client.post("/v1/calibrations", json=body).json()["id"])
     assert done["state"] == "succeeded", done
     res = done["result"]
-    assert [p["initial"] for p in res["parameters"]][0] == pytest.approx(776807.3143898828)
+    assert_close_to_scale([p["initial"] for p in res["parameters"]][0], 776807.3143898828, rel=PINNED, what="k")
     assert res["correlation"]["pearson"] > 0.8
     assert res["residual"]["rms"] > 0 and res["residual"]["n_points"] == 1201
 

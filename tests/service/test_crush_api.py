@@ -11,6 +11,7 @@ from service.schemas import Scenario
 from service.simulation import scenario_model
 from solver import NonlinearModel, simulate, simulate_adaptive
 
+from ..accuracy import ADAPTIVE, ENERGY_EVENTS, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_below
 from .test_api import assert_problem, post
 
 KAMAL = {
@@ -56,19 +57,19 @@ def test_barrier_preset_end_to_end(client):
     assert e["box_chassis_left"]["plastic_energy"] > 0 and e["box_chassis_left"]["permanent_set"] > 0
     assert e["barrier_bumper"]["final_state"] == "open"
     energy = done["metrics"]["energy"]
-    assert energy["max_abs_residual"] < 1e-8 * energy["initial"]
+    assert_close_to_scale(energy["max_abs_residual"], 0.0, energy["initial"], ENERGY_EVENTS, what="residual")
     assert done["metrics"]["events"]["count"] >= 4
     # the stored numbers are the solver's
     res = simulate(scenario_model(Scenario.model_validate(preset)), 0.15, 1e-4)
-    assert im["dynamic_crush"] == pytest.approx(res.impact.dynamic_crush, rel=1e-12)
+    assert_close_to_scale(im["dynamic_crush"], res.impact.dynamic_crush, rel=SAME, what="dynamic crush")
     # time series: kinematics, element states and the plastic energy, JSON and CSV
     ts = client.get(f"/v1/simulations/{done['id']}/timeseries",
                     params={"channels": "chassis.displacement,beam_box_left.state,energy.plastic"}).json()
     assert len(ts["time"]) == 1501
     states = set(ts["channels"]["beam_box_left.state"])
     assert {1.0, 2.0} <= states  # elastic then plastic
-    assert np.all(np.diff(ts["channels"]["energy.plastic"]) >= -1e-9)
-    np.testing.assert_allclose(ts["channels"]["chassis.displacement"], res.displacement[3], rtol=0, atol=1e-15)
+    assert_not_below(np.diff(ts["channels"]["energy.plastic"]), 0.0, energy["initial"], ENERGY_EVENTS, what="plastic")
+    assert_close_to_scale(ts["channels"]["chassis.displacement"], res.displacement[3], rel=SAME, what="chassis")
     csv = client.get(f"/v1/simulations/{done['id']}/timeseries", params={"format": "csv"})
     assert csv.status_code == 200 and "barrier_bumper.state" in csv.text.splitlines()[0]
     # and it is listed and filterable by an impact metric
@@ -81,8 +82,8 @@ def test_barrier_preset_end_to_end(client):
 def test_camry_preset_reproduces_the_test_it_was_derived_from(client):
     done = run(client, client.get("/v1/presets/camry-2018-sdof").json()["scenario"])
     im = done["metrics"]["impact"]
-    assert im["dynamic_crush"] == pytest.approx(0.746, rel=1e-9)
-    assert im["rebound_velocity"] == pytest.approx(2.606, rel=1e-9)
+    assert_close_to_scale(im["dynamic_crush"], 0.746, rel=SINGLE_RUN, what="crush (k from the closed form)")
+    assert_close_to_scale(im["rebound_velocity"], 2.606, 57.09 / 3.6, SINGLE_RUN, what="rebound (k_u, closed form)")
     assert im["time_of_dynamic_crush"] == pytest.approx(0.0739, abs=5e-4)  # measured: 74 ms
 
 
@@ -91,11 +92,11 @@ def test_free_topology_with_crush_and_contacts_matches_the_adaptive_integrator(c
     model = scenario_model(Scenario.model_validate(KAMAL))
     assert isinstance(model, NonlinearModel)
     ref = simulate_adaptive(model, 0.2, 0.0005)
-    assert done["metrics"]["impact"]["dynamic_crush"] == pytest.approx(ref.dynamic_crush, rel=1e-8)
+    assert_close_to_scale(done["metrics"]["impact"]["dynamic_crush"], ref.dynamic_crush, rel=ADAPTIVE, what="crush")
     assert {e["element"] for e in done["metrics"]["events"]["first"]} >= {"engine_barrier", "restraint"}
     ts = client.get(f"/v1/simulations/{done['id']}/timeseries", params={"channels": "occupant.displacement"}).json()
     scale = np.max(np.abs(ref.displacement[2]))
-    np.testing.assert_allclose(ts["channels"]["occupant.displacement"], ref.displacement[2], atol=1e-8 * scale)
+    assert_close_to_scale(ts["channels"]["occupant.displacement"], ref.displacement[2], scale, ADAPTIVE)
 
 
 def test_free_linear_topology_under_a_force_pulse(client):
@@ -108,8 +109,8 @@ def test_free_linear_topology_under_a_force_pulse(client):
     done = run(client, body)
     # static limit under a long pulse would be F/k; here check against the solver directly
     res = simulate(scenario_model(Scenario.model_validate(body)), 1.0, 0.001)
-    assert done["metrics"]["b"]["max_displacement"] == pytest.approx(res.peaks.max["b.displacement"].value,
-                                                                      rel=1e-12)
+    assert_close_to_scale(done["metrics"]["b"]["max_displacement"], res.peaks.max["b.displacement"].value, rel=SAME,
+                          what="max b.displacement")
     assert "impact" not in done["metrics"]
     assert client.post("/v1/analysis/modal", json=body).status_code == 200
 

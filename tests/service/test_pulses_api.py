@@ -11,6 +11,7 @@ import pytest
 from service.pulses import mean_of  # noqa: F401  (import check of the service module)
 from solver import G0, remove_bias, severity
 
+from ..accuracy import PULSE, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_above
 from ..nhtsa import DATA
 from .test_api import assert_problem, post
 
@@ -56,7 +57,7 @@ def test_json_upload_roundtrip_and_delete(client):
     assert ch["first_time"] == pytest.approx(-0.01) and body["test_mass"] == 1500 and body["source"] == "json"
     data = client.get(f"/v1/pulses/{body['id']}/data").json()
     np.testing.assert_array_equal(data["time"]["acceleration"], t)
-    np.testing.assert_allclose(data["acceleration"]["acceleration"], a * G0, rtol=1e-15)  # stored in m/s^2
+    assert_close_to_scale(data["acceleration"]["acceleration"], a * G0, rel=SAME, what="stored in m/s^2")
     csv = client.get(f"/v1/pulses/{body['id']}/data", params={"format": "csv"})
     assert csv.text.splitlines()[0] == "time,acceleration" and len(csv.text.splitlines()) == t.size + 1
     assert client.get(f"/v1/pulses/{body['id']}").json()["id"] == body["id"]
@@ -78,13 +79,13 @@ def test_csv_upload_metrics_match_the_closed_form(client):
     assert m["impact_speed"] == v0 and m["settings"]["cfc"] is None
     c = m["channels"]["acceleration"]
     A = a_g * G0
-    assert c["dynamic_crush"]["value"] == pytest.approx(A * T * (T + dt) / 2, rel=1e-9)
+    assert_close_to_scale(c["dynamic_crush"]["value"], A * T * (T + dt) / 2, rel=PULSE, what="crush")
     assert c["time_of_zero_velocity"]["value"] == pytest.approx(T + dt, rel=1e-6)
-    assert c["peak_deceleration"]["value"] == pytest.approx(A, rel=1e-12)
-    assert c["equivalent_square_wave"]["value"] == pytest.approx(A * T / (T + dt), rel=1e-9)
-    assert c["delta_v"]["value"] == pytest.approx(v0, rel=1e-9)
-    assert c["rebound_velocity"]["value"] == pytest.approx(0.0, abs=1e-9)
-    assert c["clip3ms_cumulative"]["value"] == pytest.approx(A, rel=1e-12)
+    assert_close_to_scale(c["peak_deceleration"]["value"], A, rel=PULSE, what="peak")
+    assert_close_to_scale(c["equivalent_square_wave"]["value"], A * T / (T + dt), rel=PULSE, what="ESW")
+    assert_close_to_scale(c["delta_v"]["value"], v0, rel=PULSE, what="delta-v")
+    assert_close_to_scale(c["rebound_velocity"]["value"], 0.0, v0, PULSE, what="rebound, of the impact speed")
+    assert_close_to_scale(c["clip3ms_cumulative"]["value"], A, rel=PULSE, what="cumulative clip")
     for name, metric in c.items():
         assert "cfc" in metric, name
     filtered = client.get(f"/v1/pulses/{pid}/metrics").json()["channels"]["acceleration"]
@@ -97,7 +98,8 @@ def test_ev5_upload_reads_the_header_and_pins_the_solver_metrics(client, nhtsa):
     resp = upload_ev5(client, nhtsa)
     assert resp.status_code == 201, resp.text
     p = resp.json()
-    assert p["source"] == "ev5" and p["impact_speed"] == pytest.approx(V0, rel=1e-12)
+    assert p["source"] == "ev5"
+    assert_close_to_scale(p["impact_speed"], V0, rel=SAME, what="impact speed")
     assert p["test_mass"] == 1719 and p["meta"]["test_number"] == "10146"
     ch = {c["name"]: c for c in p["channels"]}
     assert set(ch) == {"093", "094"}
@@ -118,12 +120,12 @@ def test_ev5_upload_reads_the_header_and_pins_the_solver_metrics(client, nhtsa):
             if metric["value"] is None:
                 assert got["value"] is None
             else:
-                assert got["value"] == pytest.approx(metric["value"], rel=1e-12), (label, name)
+                assert_close_to_scale(got["value"], metric["value"], rel=SAME, what=f"{label} {name}")
     mean = m["channels"]["mean"]
     # independent physical truth for a 56 km/h rigid-barrier test (DEVELOPERS.md)
     assert 0.5 <= mean["dynamic_crush"]["value"] <= 0.8
     assert 30 <= mean["peak_deceleration"]["value"] / G0 <= 50
-    assert mean["delta_v"]["value"] == pytest.approx(V0 + mean["rebound_velocity"]["value"], rel=1e-9)
+    assert_close_to_scale(mean["delta_v"]["value"], V0 + mean["rebound_velocity"]["value"], V0, PULSE, what="dv")
 
 
 BAD_JSON = [
@@ -245,15 +247,16 @@ def test_simulation_severity_matches_the_exact_impact_metrics(client):
     assert sev.status_code == 200, sev.text
     s = sev.json()
     assert s["source"] == {"simulation": sim["id"], "body": "chassis"}
-    assert s["impact_speed"] == pytest.approx(15.6, rel=1e-12)
+    assert_close_to_scale(s["impact_speed"], 15.6, rel=SAME, what="impact speed")
     c = s["channels"]["chassis"]
     im = sim["metrics"]["impact"]
     # integrating the sampled (0.1 ms) acceleration recovers the exact event-located crush and rebound
-    assert c["dynamic_crush"]["value"] == pytest.approx(im["dynamic_crush"], rel=1e-4)
+    assert_close_to_scale(c["dynamic_crush"]["value"], im["dynamic_crush"], rel=1e-4, what="crush (0.1 ms samples)")
     assert c["time_of_zero_velocity"]["value"] == pytest.approx(im["time_of_dynamic_crush"], abs=2e-4)
-    assert c["rebound_velocity"]["value"] == pytest.approx(im["rebound_velocity"], rel=1e-3)
+    assert_close_to_scale(c["rebound_velocity"]["value"], im["rebound_velocity"], rel=1e-3, what="rebound (samples)")
     assert c["peak_deceleration"]["cfc"] is None
-    assert c["peak_deceleration"]["value"] <= sim["metrics"]["chassis"]["max_acceleration"] * (1 + 1e-12)
+    assert_not_above(c["peak_deceleration"]["value"], sim["metrics"]["chassis"]["max_acceleration"],
+                     sim["metrics"]["chassis"]["max_acceleration"], SINGLE_RUN, what="sampled peak, exact peak")
     filtered = client.get(f"/v1/simulations/{sim['id']}/severity", params={"cfc": "60"}).json()
     assert filtered["channels"]["chassis"]["peak_deceleration"]["cfc"] == 60
     bumper = client.get(f"/v1/simulations/{sim['id']}/severity", params={"body": "bumper_beam"}).json()

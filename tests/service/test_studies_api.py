@@ -10,6 +10,7 @@ import pytest
 
 from solver import make_pulse, paper_model, simulate
 
+from ..accuracy import BATCH, SAME, assert_close_to_scale
 from ..conftest import LiveServer, poll, wait_done
 
 PAPER_METRICS = ["chassis.max_displacement", "chassis.max_acceleration", "chassis.t_max_displacement",
@@ -65,7 +66,7 @@ def test_grid_reproduces_single_simulations_row_for_row(client):
         assert sim["state"] == "succeeded"
         for m in PAPER_METRICS:
             body_, key = m.split(".")
-            assert r["metrics"][m] == pytest.approx(sim["metrics"][body_][key], rel=1e-9, abs=1e-12), (r, m)
+            assert_close_to_scale(r["metrics"][m], sim["metrics"][body_][key], rel=BATCH, what=f"{r} {m}")
 
 
 def test_grid_of_a_crush_model_runs_each_scenario_fully(client):
@@ -78,10 +79,10 @@ def test_grid_of_a_crush_model_runs_each_scenario_fully(client):
     for r in all_rows(client, done["id"]):
         sc = {**preset, "impact": {**preset["impact"], "speed": r["parameters"]["impact.speed"]}}
         sim = client.post("/v1/simulations", params={"wait": "true"}, json=sc).json()
-        assert r["metrics"]["impact.dynamic_crush"] == pytest.approx(sim["metrics"]["impact"]["dynamic_crush"],
-                                                                     rel=1e-12)
-        assert r["metrics"]["chassis.min_acceleration"] == pytest.approx(
-            sim["metrics"]["chassis"]["min_acceleration"], rel=1e-12)
+        assert_close_to_scale(r["metrics"]["impact.dynamic_crush"], sim["metrics"]["impact"]["dynamic_crush"],
+                              rel=SAME, what="dynamic crush")
+        assert_close_to_scale(r["metrics"]["chassis.min_acceleration"],
+                              sim["metrics"]["chassis"]["min_acceleration"], rel=SAME, what="min acceleration")
 
 
 def test_sample_study_summary_csv_and_kept_histories(client):
@@ -96,7 +97,7 @@ def test_sample_study_summary_csv_and_kept_histories(client):
     acc = np.array([r["metrics"]["chassis.max_acceleration"] for r in rows])
     s = done["summary"]["metrics"]["chassis.max_acceleration"]
     assert s["count"] == 300 and s["min"] == acc.min() and s["max"] == acc.max()
-    assert s["q50"] == pytest.approx(np.quantile(acc, 0.5), rel=1e-12)
+    assert_close_to_scale(s["q50"], np.quantile(acc, 0.5), rel=SAME, what="median")
     best = done["summary"]["best"]
     assert [b["index"] for b in best] == list(np.argsort(acc, kind="stable")[:10])
     csv = client.get(f"/v1/studies/{done['id']}/rows.csv")
@@ -109,14 +110,14 @@ def test_sample_study_summary_csv_and_kept_histories(client):
     for k in kept:
         sim = wait_done(client, k["simulation_id"])
         assert sim["state"] == "succeeded"
-        assert sim["metrics"]["chassis"]["max_acceleration"] == pytest.approx(acc[k["row"]], rel=1e-9)
+        assert_close_to_scale(sim["metrics"]["chassis"]["max_acceleration"], acc[k["row"]], rel=BATCH, what="kept")
         assert client.get(f"/v1/simulations/{k['simulation_id']}/timeseries").status_code == 200
     # any other row on demand
     r = client.post(f"/v1/studies/{done['id']}/rows/123:simulate")
     assert r.status_code == 202, r.text
     sim = wait_done(client, r.json()["id"])
-    assert sim["metrics"]["chassis"]["max_displacement"] == pytest.approx(
-        rows[123]["metrics"]["chassis.max_displacement"], rel=1e-9)
+    assert_close_to_scale(sim["metrics"]["chassis"]["max_displacement"],
+                          rows[123]["metrics"]["chassis.max_displacement"], rel=BATCH, what="row 123")
     assert sim["scenario"]["impact"]["peak_force"] == rows[123]["parameters"]["impact.peak_force"]
     assert client.post(f"/v1/studies/{done['id']}/rows/300:simulate").status_code == 404
 
@@ -129,8 +130,9 @@ def test_local_sensitivity_matches_linearity_and_finite_differences(client):
     assert done["state"] == "succeeded", done
     local = done["result"]["local"]["chassis.max_displacement"]
     # the model is linear in the force: elasticity exactly 1, swings proportional to the bounds
-    assert local["parameters"]["impact.peak_force"]["elasticity"] == pytest.approx(1.0, abs=1e-7)
-    assert local["parameters"]["impact.peak_force"]["at_upper"] == pytest.approx(local["base"] * 1.5, rel=1e-9)
+    assert_close_to_scale(local["parameters"]["impact.peak_force"]["elasticity"], 1.0, rel=1e-7,
+                          what="elasticity (a central difference of batch peaks)")
+    assert_close_to_scale(local["parameters"]["impact.peak_force"]["at_upper"], local["base"] * 1.5, rel=BATCH)
     # an independent central difference of the solver with a 10x larger step
     k0, h = 100000.0, 1e-2
 
@@ -139,12 +141,13 @@ def test_local_sensitivity_matches_linearity_and_finite_differences(client):
         return simulate(m, 2.0, 1e-3).peaks.max["chassis.displacement"].value
 
     fd = (peak(k0 * (1 + h)) - peak(k0 * (1 - h))) / (2 * h) / peak(k0)
-    assert local["parameters"]["vehicle.chassis.stiffness"]["elasticity"] == pytest.approx(fd, rel=2e-4)
+    assert_close_to_scale(local["parameters"]["vehicle.chassis.stiffness"]["elasticity"], fd, rel=2e-4,
+                          what="elasticity against a 10 times wider difference (truncation, not accuracy)")
     # tornado order: the force swing is x(108 kN) - x(36 kN) = the base peak; the stiffness swing from two runs
     stiff_swing = abs(peak(50000.0) - peak(200000.0))
     order = ["impact.peak_force", "vehicle.chassis.stiffness"]
     assert local["ranking"] == (order if local["base"] > stiff_swing else order[::-1])
-    assert local["parameters"]["vehicle.chassis.stiffness"]["at_lower"] == pytest.approx(peak(50000.0), rel=1e-9)
+    assert_close_to_scale(local["parameters"]["vehicle.chassis.stiffness"]["at_lower"], peak(50000.0), rel=BATCH)
 
 
 def test_global_sobol_indices_through_the_api(client):
@@ -247,7 +250,7 @@ def test_a_cancelled_study_keeps_its_finished_rows(make_client):
         # every kept row is right: the model is linear in the force
         x1 = simulate(paper_model(), 2.0, 1e-3).peaks.max["chassis.displacement"].value / 72000.0
         table = np.genfromtxt(io.StringIO("\n".join(rows)), delimiter=",", names=True)
-        np.testing.assert_allclose(table["chassismax_displacement"], table["impactpeak_force"] * x1, rtol=1e-9)
+        assert_close_to_scale(table["chassismax_displacement"], table["impactpeak_force"] * x1, rel=BATCH)
 
 
 def test_an_interrupted_study_resumes_after_a_restart(database_url, clean_db):
@@ -321,8 +324,8 @@ def test_summary_in_bounded_column_groups_matches_numpy(client, monkeypatch):
         col = np.array([r["metrics"][m] for r in rows])
         s = done["summary"]["metrics"][m]
         assert (s["min"], s["max"], s["count"]) == (col.min(), col.max(), 200)
-        assert s["mean"] == pytest.approx(col.mean(), rel=1e-12) and s["q95"] == pytest.approx(
-            np.quantile(col, 0.95), rel=1e-12)
+        assert_close_to_scale(s["mean"], col.mean(), rel=SAME, what=f"mean of {m}")
+        assert_close_to_scale(s["q95"], np.quantile(col, 0.95), rel=SAME, what=f"q95 of {m}")
     acc = np.array([r["metrics"]["chassis.min_acceleration"] for r in rows])
     assert [b["index"] for b in done["summary"]["best"]] == list(np.argsort(-acc, kind="stable")[:10])
     assert all(b == rows[b["index"]] for b in done["summary"]["best"])

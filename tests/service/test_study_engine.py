@@ -10,6 +10,8 @@ import pytest
 from service import study as st
 from service.schemas import StudyRequest
 
+from ..accuracy import SAME, assert_close_to_scale
+
 ISHIGAMI_A, ISHIGAMI_B = 7.0, 0.1
 
 
@@ -49,8 +51,8 @@ def test_log_scale_maps_the_unit_cube_log_uniformly():
         {"path": "a.b", "lower": 1e3, "upper": 1e5, "scale": "log"}, {"path": "c.d", "lower": -1, "upper": 1}]})
     space = st.Space.of(req)
     X = space.from_unit(np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]]))
-    np.testing.assert_allclose(X, [[1e3, -1], [1e4, 0], [1e5, 1]], rtol=1e-12)
-    np.testing.assert_allclose(space.to_unit(X), [[0, 0], [0.5, 0.5], [1, 1]], atol=1e-12)
+    assert_close_to_scale(X, [[1e3, -1], [1e4, 0], [1e5, 1]], [1e5, 1.0], SAME, what="from the unit cube")
+    assert_close_to_scale(space.to_unit(X), [[0, 0], [0.5, 0.5], [1, 1]], rel=SAME, what="to the unit cube")
 
 
 @pytest.mark.parametrize("sampler", ["lhs", "sobol", "halton"])
