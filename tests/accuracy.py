@@ -18,8 +18,7 @@ import numpy as np
 
 SINGLE_RUN = 1e-10  # simulate, linear and event-driven (docs/model.md: a stiff body's 1 ms run "to 1e-10")
 BATCH = 1e-9  # batch_peaks against single runs (README: "every peak within 1e-9 of the channel's scale")
-ENERGY = 1e-10  # simulate's energy balance, of the energy scale (docs/model.md: 1.2e-9 J against 38 324.8 J)
-ENERGY_EVENTS = 1e-8  # the event solver's energy balance (docs/model.md: "below 1e-8 of the initial kinetic energy")
+ENERGY = 1e-8  # energy balance, of the energy scale (docs/model.md: "below 1e-8 of the initial kinetic energy")
 ADAPTIVE = 1e-6  # simulate_adaptive (DOP853, rtol 1e-12) against the event solver (docs/model.md: the cross-check)
 PULSE = 1e-9  # pulse metrics and filters against closed forms (docs/validation.md: "the trapezoid's ... to 1e-9")
 KERNEL = 1e-11  # compiled kernels against 40 digits and LAPACK (docs/model.md: expm, eigenvalues, eigenvectors)

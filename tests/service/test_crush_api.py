@@ -11,7 +11,7 @@ from service.schemas import Scenario
 from service.simulation import scenario_model
 from solver import NonlinearModel, simulate, simulate_adaptive
 
-from ..accuracy import ADAPTIVE, ENERGY_EVENTS, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_below
+from ..accuracy import ADAPTIVE, ENERGY, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_below
 from .test_api import assert_problem, post
 
 KAMAL = {
@@ -57,7 +57,7 @@ def test_barrier_preset_end_to_end(client):
     assert e["box_chassis_left"]["plastic_energy"] > 0 and e["box_chassis_left"]["permanent_set"] > 0
     assert e["barrier_bumper"]["final_state"] == "open"
     energy = done["metrics"]["energy"]
-    assert_close_to_scale(energy["max_abs_residual"], 0.0, energy["initial"], ENERGY_EVENTS, what="residual")
+    assert_close_to_scale(energy["max_abs_residual"], 0.0, energy["initial"], ENERGY, what="residual")
     assert done["metrics"]["events"]["count"] >= 4
     # the stored numbers are the solver's
     res = simulate(scenario_model(Scenario.model_validate(preset)), 0.15, 1e-4)
@@ -68,7 +68,7 @@ def test_barrier_preset_end_to_end(client):
     assert len(ts["time"]) == 1501
     states = set(ts["channels"]["beam_box_left.state"])
     assert {1.0, 2.0} <= states  # elastic then plastic
-    assert_not_below(np.diff(ts["channels"]["energy.plastic"]), 0.0, energy["initial"], ENERGY_EVENTS, what="plastic")
+    assert_not_below(np.diff(ts["channels"]["energy.plastic"]), 0.0, energy["initial"], ENERGY, what="plastic")
     assert_close_to_scale(ts["channels"]["chassis.displacement"], res.displacement[3], rel=SAME, what="chassis")
     csv = client.get(f"/v1/simulations/{done['id']}/timeseries", params={"format": "csv"})
     assert csv.status_code == 200 and "barrier_bumper.state" in csv.text.splitlines()[0]

@@ -29,7 +29,7 @@ from solver import (
 
 from ..accuracy import (
     ADAPTIVE,
-    ENERGY_EVENTS,
+    ENERGY,
     SAME,
     SINGLE_RUN,
     assert_close_to_scale,
@@ -406,10 +406,10 @@ def test_events_do_not_depend_on_the_output_grid_short_reload(h):
 
 def check_energy(res, e0: float) -> None:
     en = res.energy
-    assert_close_to_scale(en.residual, 0.0, e0, ENERGY_EVENTS, what="residual")
+    assert_close_to_scale(en.residual, 0.0, e0, ENERGY, what="residual")
     for name, w in en.plastic.items():
-        assert_not_below(w, 0.0, e0, ENERGY_EVENTS, what=f"plastic energy of {name}")
-        assert_not_below(np.diff(w), 0.0, e0, ENERGY_EVENTS, what=f"plastic energy increments of {name}")
+        assert_not_below(w, 0.0, e0, ENERGY, what=f"plastic energy of {name}")
+        assert_not_below(np.diff(w), 0.0, e0, ENERGY, what=f"plastic energy increments of {name}")
 
 
 def test_energy_camry_sdof_plastic_work_is_the_kinetic_energy_not_returned():
@@ -423,8 +423,8 @@ def test_energy_camry_sdof_plastic_work_is_the_kinetic_energy_not_returned():
     v_end = float(res.velocity[0, -1])
     assert_close_to_scale(v_end, res.impact.rebound_velocity, v0, SAME, what="rebound is the final velocity")
     plastic = res.energy.plastic["front_structure"][-1]
-    assert_close_to_scale(plastic, e0 - 0.5 * m * v_end**2, e0, ENERGY_EVENTS, what="plastic energy")
-    assert_close_to_scale(res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2, e0, ENERGY_EVENTS,
+    assert_close_to_scale(plastic, e0 - 0.5 * m * v_end**2, e0, ENERGY, what="plastic energy")
+    assert_close_to_scale(res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2, e0, ENERGY,
                           what="plastic energy metric")
 
 
