@@ -1,28 +1,34 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """crashlpm solver: exact response of lumped-parameter crash models.
 
-Pure numpy/scipy. One entry point, :func:`simulate`: a :class:`LinearModel` gives a
-:class:`SimulationResult`, a :class:`NonlinearModel` (crush and contact elements, a rigid
-barrier) a :class:`HybridResult`; both carry labelled time histories, exact peaks and energy
-bookkeeping. :func:`simulate_adaptive` is the independent event-driven integrator.
+Pure numpy/scipy, with numba kernels for the inner loops. One entry point, :func:`simulate`: a
+:class:`LinearModel` gives a :class:`SimulationResult`, a :class:`NonlinearModel` (crush and contact
+elements, a rigid barrier) a :class:`HybridResult`; both carry labelled time histories, exact peaks and
+energy bookkeeping. :func:`simulate_adaptive` is the independent event-driven integrator.
+
+Modules, by concern:
+
+- ``model``: bodies, linear elements, loads, the linear network;
+- ``laws``: the crush and contact element laws, their state codes, the nonlinear network;
+- ``pulses``: force pulses, each shape with its piecewise and its batch (modal) form;
+- ``exosystem``: pulse pieces as autonomous exosystems, shared by the linear and the event solver;
+- ``results``: result types, labelled histories, extrema, energy, impact metrics;
+- ``extrema``: the exact extremum search shared by the linear and the event solver, settling time;
+- ``linear``: the exact linear solver (matrix exponentials over the pulse pieces);
+- ``events``: the exact event-driven solver of piecewise-linear networks;
+- ``adaptive``: ``solve_ivp`` with event functions, the independent cross-check of ``events``;
+- ``dispatch``: :func:`simulate`, the solver of each model type (``METHODS``);
+- ``batch``: exact peaks of many scenarios by modal sums;
+- ``linalg``: compiled linear algebra (exponential, eigenvalues, Taylor series);
+- ``modal``: modal analysis;
+- ``signal``: CFC filters, bias, time zero, exact integration;
+- ``crash_severity``: crash-severity metrics (HIC, clips, OLC, ASI) and the severity report;
+- ``presets``: the paper's model and the crash presets.
 """
 
-from ._adaptive import AdaptiveResult, simulate_adaptive
-from ._batch import BATCH_PULSES, BatchPeaks, batch_peaks
-from ._crush import STATE_NAMES, Contact, ElasticPlastic, NonlinearModel
-from ._hybrid import HybridResult, ImpactMetrics
-from ._modal import ModalResult, modal_analysis
-from ._model import BARRIER, GROUND, Body, Element, LinearModel, Load
-from ._presets import (
-    CAMRY_10146,
-    PAPER_ELEMENTS,
-    PAPER_PARAMETERS,
-    barrier_four_mass,
-    camry_sdof,
-    paper_model,
-    sdof_stiffnesses,
-)
-from ._pulses import PULSE_KINDS, HalfSine, Haversine, Pulse, Rectangular, Tabulated, Triangular, make_pulse
-from ._severity import (
+from .adaptive import AdaptiveResult, simulate_adaptive
+from .batch import BATCH_PULSES, BatchPeaks, batch_peaks
+from .crash_severity import (
     ASI,
     ASI_CLASSES,
     ASI_FILTER_HZ,
@@ -43,7 +49,31 @@ from ._severity import (
     occupant_load_criterion,
     severity,
 )
-from ._signal import (
+from .dispatch import simulate
+from .laws import STATE_NAMES, Contact, ElasticPlastic, NonlinearModel
+from .modal import ModalResult, modal_analysis
+from .model import BARRIER, GROUND, Body, Element, LinearModel, Load
+from .presets import (
+    CAMRY_10146,
+    PAPER_ELEMENTS,
+    PAPER_PARAMETERS,
+    barrier_four_mass,
+    camry_sdof,
+    paper_model,
+    sdof_stiffnesses,
+)
+from .pulses import PULSE_KINDS, HalfSine, Haversine, Pulse, Rectangular, Tabulated, Triangular, make_pulse
+from .results import (
+    BODY_QUANTITIES,
+    PEAK_KEYS,
+    EnergyHistory,
+    Extremum,
+    HybridResult,
+    ImpactMetrics,
+    Peaks,
+    SimulationResult,
+)
+from .signal import (
     CFC_CLASSES,
     CORNER_CONSTANTS,
     cfc_coefficients,
@@ -52,7 +82,6 @@ from ._signal import (
     integrate,
     remove_bias,
 )
-from ._simulate import BODY_QUANTITIES, PEAK_KEYS, EnergyHistory, Extremum, Peaks, SimulationResult, simulate
 
 __all__ = [
     "AdaptiveResult", "BARRIER", "CAMRY_10146", "Contact", "ElasticPlastic", "HybridResult", "ImpactMetrics",

@@ -9,20 +9,12 @@ import numpy as np
 import pytest
 
 from solver import paper_model
-from solver._engine import build_pieces
-from solver._kernels import (
-    balance,
-    eigenvalues,
-    exo_exp,
-    expm,
-    first_roots,
-    leading_sign,
-    modal_inverse,
-    modal_vectors,
-    scaled_powers,
-    series_terms,
-    taylor_apply,
-)
+from solver.batch.modal import modal_inverse, modal_vectors
+from solver.events.kernels import first_roots, leading_sign, series_terms
+from solver.linalg.eigen import balance, eigenvalues
+from solver.linalg.expm import exo_exp, expm
+from solver.linalg.series import scaled_powers, taylor_apply
+from solver.linear import build_pieces
 
 
 def _mp_expm(A: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-import solver._adaptive as adaptive_module
+import solver.adaptive as adaptive_module
 from solver import (
     Body,
     Contact,

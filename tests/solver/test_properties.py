@@ -24,7 +24,7 @@ from solver import (
     paper_model,
     simulate,
 )
-from solver._batch import _scenario
+from solver.batch import _scenario
 
 KINDS = ["half_sine", "haversine", "triangular", "rectangular"]
 

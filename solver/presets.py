@@ -1,10 +1,11 @@
-"""The paper's four-mass model (bumper beam, two crash boxes, chassis) as a preset."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Preset models: the paper's four-mass model, the Camry of NHTSA test 10146, a four-mass barrier crash."""
 
 from __future__ import annotations
 
-from ._crush import Contact, ElasticPlastic, NonlinearModel
-from ._model import BARRIER, GROUND, Body, Element, LinearModel, Load
-from ._pulses import HalfSine, Pulse
+from .laws import Contact, ElasticPlastic, NonlinearModel
+from .model import BARRIER, GROUND, Body, Element, LinearModel, Load
+from .pulses import HalfSine, Pulse
 
 #: Table 1 of the paper: masses [kg], stiffnesses [N/m], dampings [N s/m].
 PAPER_PARAMETERS: dict[str, float] = {

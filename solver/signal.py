@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Crash-signal processing: SAE J211 / ISO 6487 CFC filtering, bias removal, time zero, exact integration.
 
 Units are SI (time in s); the filters and integrators do not care about the unit of the signal itself.
@@ -22,7 +23,7 @@ CORNER_CONSTANTS: dict[str, float] = {"j211": 2.0775, "iso6487": 1.25 * 5 / 3}
 PADDINGS = ("odd", "even", "constant", "none")
 
 
-def _array(name: str, x: ArrayLike) -> Array:
+def checked_array(name: str, x: ArrayLike) -> Array:
     """``x`` as a finite 1-D float array, or a ValueError naming ``name``."""
     try:
         arr = np.asarray(x, dtype=float)
@@ -35,7 +36,7 @@ def _array(name: str, x: ArrayLike) -> Array:
     return arr
 
 
-def _scalar(name: str, value: object, *, positive: bool = False, nonnegative: bool = False) -> float:
+def checked_scalar(name: str, value: object, *, positive: bool = False, nonnegative: bool = False) -> float:
     """``value`` as a finite float (optionally > 0 or >= 0), or a ValueError naming ``name``."""
     try:
         v = float(value)  # type: ignore[arg-type]
@@ -50,10 +51,10 @@ def _scalar(name: str, value: object, *, positive: bool = False, nonnegative: bo
     return v
 
 
-def _series(t: ArrayLike, x: ArrayLike, name: str, *, min_samples: int = 2) -> tuple[Array, Array]:
+def checked_series(t: ArrayLike, x: ArrayLike, name: str, *, min_samples: int = 2) -> tuple[Array, Array]:
     """Validated time and signal arrays: same length, ``t`` non-decreasing, at least ``min_samples``."""
-    tt = _array("t", t)
-    xx = _array(name, x)
+    tt = checked_array("t", t)
+    xx = checked_array(name, x)
     if tt.size != xx.size:
         raise ValueError(f"t and {name} must have the same length, got {tt.size} and {xx.size}")
     if tt.size < min_samples:
@@ -63,7 +64,7 @@ def _series(t: ArrayLike, x: ArrayLike, name: str, *, min_samples: int = 2) -> t
     return tt, xx
 
 
-def _lowpass(corner_hz: float, dt: float, name: str) -> tuple[Array, Array]:
+def butterworth_lowpass(corner_hz: float, dt: float, name: str) -> tuple[Array, Array]:
     """J211-1 Appendix C two-pole Butterworth with the (pre-warped) corner ``corner_hz``, as scipy ``(b, a)``."""
     half = math.pi * corner_hz * dt  # omega_d * dt / 2
     if half >= math.pi / 2:
@@ -80,7 +81,7 @@ def _lowpass(corner_hz: float, dt: float, name: str) -> tuple[Array, Array]:
 
 
 def _check_cfc(cfc: object, constants: str) -> tuple[float, float]:
-    c = _scalar("cfc", cfc, positive=True)
+    c = checked_scalar("cfc", cfc, positive=True)
     if constants not in CORNER_CONSTANTS:
         raise ValueError(f"constants must be one of {sorted(CORNER_CONSTANTS)}, got {constants!r}")
     return c, CORNER_CONSTANTS[constants]
@@ -123,15 +124,15 @@ def cfc_coefficients(cfc: float, dt: float, constants: str = "j211") -> tuple[Ar
     1.0
     """
     c, k = _check_cfc(cfc, constants)
-    step = _scalar("dt", dt, positive=True)
-    return _lowpass(c * k, step, f"cfc {c:g} with dt")
+    step = checked_scalar("dt", dt, positive=True)
+    return butterworth_lowpass(c * k, step, f"cfc {c:g} with dt")
 
 
-def _filtfilt(x: Array, b: Array, a: Array, dt: float, padding: str, pad_time: float) -> Array:
+def forward_backward(x: Array, b: Array, a: Array, dt: float, padding: str, pad_time: float) -> Array:
     """Forward-backward pass of ``(b, a)`` with the end treatment of :func:`cfc_filter`."""
     if padding not in PADDINGS:
         raise ValueError(f"padding must be one of {PADDINGS}, got {padding!r}")
-    pad = _scalar("pad_time", pad_time, nonnegative=True)
+    pad = checked_scalar("pad_time", pad_time, nonnegative=True)
     if x.size < 2:
         raise ValueError(f"x must have at least 2 samples, got {x.size}")
     if padding == "none":
@@ -192,9 +193,9 @@ def cfc_filter(x: ArrayLike, dt: float, cfc: float, *, constants: str = "j211", 
     >>> bool(np.allclose(y, 1.0, rtol=0, atol=1e-12))
     True
     """
-    arr = _array("x", x)
+    arr = checked_array("x", x)
     b, a = cfc_coefficients(cfc, dt, constants)
-    return _filtfilt(arr, b, a, float(dt), padding, pad_time)
+    return forward_backward(arr, b, a, float(dt), padding, pad_time)
 
 
 def remove_bias(t: ArrayLike, x: ArrayLike, *, start: float | None = None, end: float = 0.0) -> tuple[Array, float]:
@@ -229,11 +230,11 @@ def remove_bias(t: ArrayLike, x: ArrayLike, *, start: float | None = None, end: 
     >>> bias, y.tolist()
     (2.0, [-1.0, 1.0, 5.0, 7.0])
     """
-    tt, xx = _series(t, x, "x", min_samples=1)
-    hi = _scalar("end", end)
+    tt, xx = checked_series(t, x, "x", min_samples=1)
+    hi = checked_scalar("end", end)
     mask = tt < hi
     if start is not None:
-        mask &= tt >= _scalar("start", start)
+        mask &= tt >= checked_scalar("start", start)
     if not mask.any():
         raise ValueError(f"no sample of t lies in the bias window [start, end) = [{start}, {hi})")
     bias = float(xx[mask].mean())
@@ -262,8 +263,8 @@ def detect_time_zero(t: ArrayLike, x: ArrayLike, *, threshold: float) -> float |
     >>> detect_time_zero([0.0, 1.0, 2.0], [0.0, -1.0, -4.0], threshold=2.0)
     1.3333333333333333
     """
-    tt, xx = _series(t, x, "x", min_samples=1)
-    thr = _scalar("threshold", threshold, positive=True)
+    tt, xx = checked_series(t, x, "x", min_samples=1)
+    thr = checked_scalar("threshold", threshold, positive=True)
     hits = np.flatnonzero(np.abs(xx) >= thr)
     if hits.size == 0:
         return None
@@ -304,9 +305,9 @@ def integrate(t: ArrayLike, a: ArrayLike, *, v0: float = 0.0, x0: float = 0.0) -
     >>> v.tolist(), x.tolist()
     ([2.0, 0.0, -2.0], [0.0, 1.0, 0.0])
     """
-    tt, aa = _series(t, a, "a", min_samples=1)
-    v_0 = _scalar("v0", v0)
-    x_0 = _scalar("x0", x0)
+    tt, aa = checked_series(t, a, "a", min_samples=1)
+    v_0 = checked_scalar("v0", v0)
+    x_0 = checked_scalar("x0", x0)
     h = np.diff(tt)
     v = np.empty_like(aa)
     v[0] = v_0

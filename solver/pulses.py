@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Force pulses as piecewise closed-form segments."""
 
 from __future__ import annotations

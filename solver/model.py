@@ -1,4 +1,5 @@
-"""Bodies, elements, loads and the assembled linear network."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Bodies, linear elements, loads and the assembled linear network; validation shared by every model."""
 
 from __future__ import annotations
 
@@ -10,14 +11,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._pulses import Pulse
+from .pulses import Pulse
 
 GROUND = "ground"
 BARRIER = "barrier"
 FIXED = (GROUND, BARRIER)
 
 
-def _finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+def finite(name: str, value: float, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """``value`` as a float, checked finite (and > 0 or >= 0 if asked); raises ValueError naming it."""
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
@@ -52,11 +54,11 @@ class Body:
     def __post_init__(self) -> None:
         if not self.name or self.name in FIXED or "." in self.name:
             raise ValueError(f"body name {self.name!r} is invalid (non-empty, not 'ground' or 'barrier', no '.')")
-        object.__setattr__(self, "mass", _finite(f"{self.name}.mass", self.mass, positive=True))
+        object.__setattr__(self, "mass", finite(f"{self.name}.mass", self.mass, positive=True))
         object.__setattr__(
-            self, "initial_displacement", _finite(f"{self.name}.initial_displacement", self.initial_displacement)
+            self, "initial_displacement", finite(f"{self.name}.initial_displacement", self.initial_displacement)
         )
-        object.__setattr__(self, "initial_velocity", _finite(f"{self.name}.initial_velocity", self.initial_velocity))
+        object.__setattr__(self, "initial_velocity", finite(f"{self.name}.initial_velocity", self.initial_velocity))
 
 
 def check_ends(name: str, front: str, rear: str) -> None:
@@ -114,8 +116,8 @@ class Element:
 
     def __post_init__(self) -> None:
         check_ends(self.name, self.front, self.rear)
-        object.__setattr__(self, "stiffness", _finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
-        object.__setattr__(self, "damping", _finite(f"{self.name}.damping", self.damping, nonnegative=True))
+        object.__setattr__(self, "stiffness", finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
+        object.__setattr__(self, "damping", finite(f"{self.name}.damping", self.damping, nonnegative=True))
 
 
 @dataclass(frozen=True)

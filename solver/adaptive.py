@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A general adaptive integrator with event location: the cross-check of the exact event solver.
 
 Element forces and switching functions are evaluated from the laws directly (not from the
@@ -15,10 +16,12 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._crush import ELASTIC, LOCKED, OPEN, PLASTIC, STATE_NAMES, UNLOADING, Contact, ElasticPlastic, NonlinearModel
-from ._engine import ExoPiece, exo_pieces, grid_size
-from ._hybrid import Config, initial_config, settle, transition
-from ._model import Element
+from .events.config import Config, initial_config, transition
+from .events.phases import settle
+from .exosystem import ExoPiece, exo_pieces
+from .laws import ELASTIC, LOCKED, OPEN, PLASTIC, STATE_NAMES, UNLOADING, Contact, ElasticPlastic, NonlinearModel
+from .linear import grid_size
+from .model import Element
 
 Array = NDArray[np.float64]
 

@@ -1,4 +1,5 @@
-"""Natural frequencies, damping ratios and mode shapes."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Modal analysis of a linear model: natural frequencies, damping ratios, mode shapes and poles."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from ._model import LinearModel
+from .model import LinearModel
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""Piecewise-linear element laws (crush, contact) and the network that carries them."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Piecewise-linear element laws (crush, contact), their state codes, and the network that carries them."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import BARRIER, Body, Element, Load, Network, _finite, check_ends, deformation_map
+from .model import BARRIER, Body, Element, Load, Network, check_ends, deformation_map, finite
 
 Array = NDArray[np.float64]
 
@@ -66,17 +67,17 @@ class ElasticPlastic:
     def __post_init__(self) -> None:
         check_ends(self.name, self.front, self.rear)
         nm = self.name
-        object.__setattr__(self, "damping", _finite(f"{nm}.damping", self.damping, nonnegative=True))
+        object.__setattr__(self, "damping", finite(f"{nm}.damping", self.damping, nonnegative=True))
         if (self.curve is None) == (self.stiffness is None):
             raise ValueError(f"element {nm!r}: give either stiffness (bilinear) or curve")
         if self.curve is None:
             assert self.stiffness is not None
-            k = _finite(f"{nm}.stiffness", self.stiffness, positive=True)
-            kh = _finite(f"{nm}.hardening_stiffness", self.hardening_stiffness, nonnegative=True)
+            k = finite(f"{nm}.stiffness", self.stiffness, positive=True)
+            kh = finite(f"{nm}.hardening_stiffness", self.hardening_stiffness, nonnegative=True)
             if self.yield_force is None:
                 d, f, s = [0.0], [0.0], [k]
             else:
-                fy = _finite(f"{nm}.yield_force", self.yield_force, positive=True)
+                fy = finite(f"{nm}.yield_force", self.yield_force, positive=True)
                 d, f, s = [0.0, fy / k], [0.0, fy], [k, kh]
         else:
             pts = np.asarray(self.curve, dtype=float)
@@ -153,9 +154,9 @@ class Contact:
 
     def __post_init__(self) -> None:
         check_ends(self.name, self.front, self.rear)
-        object.__setattr__(self, "stiffness", _finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
-        object.__setattr__(self, "damping", _finite(f"{self.name}.damping", self.damping, nonnegative=True))
-        object.__setattr__(self, "gap", _finite(f"{self.name}.gap", self.gap, nonnegative=True))
+        object.__setattr__(self, "stiffness", finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
+        object.__setattr__(self, "damping", finite(f"{self.name}.damping", self.damping, nonnegative=True))
+        object.__setattr__(self, "gap", finite(f"{self.name}.gap", self.gap, nonnegative=True))
 
 
 AnyElement = Element | ElasticPlastic | Contact

@@ -1,4 +1,13 @@
-"""Vectorised peaks of many scenarios sharing one topology (modal exponential sums)."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""The batch evaluator: exact body peaks of many scenarios sharing one topology, by modal exponential sums.
+
+- ``modal``: the compiled modal decomposition (eigenvectors, their inverse, modal coefficients of each piece);
+- ``search``, ``brackets``, ``scalar``: the compiled search for every channel's extrema;
+- ``layout``: which modal functions the search evaluates per channel.
+
+Eigenvalues come from :mod:`solver.linalg.eigen`; a scenario the modal path cannot represent falls back to the
+exact linear solver.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +18,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import eigenvalues, modal_inverse, modal_piece, modal_start, modal_vectors, search, spectrum_check
-from ._model import Body, LinearModel, Load
-from ._pulses import Pulse, make_pulse
-from ._simulate import BODY_QUANTITIES, simulate
+from ..linalg.eigen import eigenvalues
+from ..linear import simulate_linear
+from ..model import Body, LinearModel, Load
+from ..pulses import make_pulse
+from ..results import BODY_QUANTITIES
+from .layout import RowLayout, row_layout
+from .modal import modal_inverse, modal_piece, modal_start, modal_vectors, spectrum_check
+from .search import search
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -61,6 +74,7 @@ class _Piece:
 
 
 def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[_Piece]:
+    """The pulse's pieces as exponential sums per scenario, and the free piece after it."""
     S, L = F.shape
     z = np.zeros((S, L))
     nor = np.zeros((S, 0), complex)
@@ -200,7 +214,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     bad = np.zeros(S, bool)
     idx = np.arange(S)
     chunk = 512
-    layout = _rows(pick, len(model.bodies))
+    layout = row_layout(pick, len(model.bodies))
     for c0 in range(0, S, chunk):
         sel = idx[c0:c0 + chunk]
         res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, layout, want)
@@ -210,7 +224,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     for s in np.nonzero(bad)[0]:
         sub = _scenario(model, P, int(s), kind)
         # the output grid only carries the search grid; keep it within simulate's default sample limit
-        pk = simulate(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
+        pk = simulate_linear(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
         for j, nm in enumerate(names):
             out["max"][s, j], out["t_max"][s, j] = pk.max[nm].value, pk.max[nm].time
             out["min"][s, j], out["t_min"][s, j] = pk.min[nm].value, pk.min[nm].time
@@ -233,45 +247,9 @@ _NO_POINTS = np.empty(0)  # a free piece has none
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
-@dataclass(frozen=True)
-class _Rows:
-    """The functions the search evaluates, (body, order) with order 0..4 (x, v, a, jerk, snap).
-
-    Each channel's value, derivative and the derivative's slope are rows ``vrow``, ``drow``, ``srow``;
-    channels of one body share them. The first ``grid`` rows (derivatives and slopes) are sampled on
-    the whole search grid; a row that is only ever a value is evaluated where it counts. Row j is state
-    row ``base[j]`` times ``mu**power[j]``, its polynomial part at ``cst_at[j]``/``lin_at[j]`` of
-    ``[Z0, Z1, 0]``.
-    """
-
-    grid: int
-    vrow: NDArray[np.int64]
-    drow: NDArray[np.int64]
-    srow: NDArray[np.int64]
-    base: NDArray[np.int64]
-    power: NDArray[np.int64]
-    cst_at: NDArray[np.int64]
-    lin_at: NDArray[np.int64]
-
-
-def _rows(pick: NDArray[np.int_], n: int) -> _Rows:
-    """The row layout for channels ``pick`` (indices into ``BODY_QUANTITIES`` by body) of n bodies."""
-    N = 2 * n
-    grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
-    fun = np.concatenate([grid, np.setdiff1d(pick, grid)])
-    at = np.full(5 * n, -1, np.int64)
-    at[fun] = np.arange(fun.size)
-    order, body = fun // n, fun % n
-    zero = 2 * N
-    return _Rows(
-        grid=int(grid.size), vrow=at[pick], drow=at[pick + n], srow=at[pick + 2 * n],
-        base=np.where(order == 0, body, n + body).astype(np.int64), power=np.maximum(order - 1, 0).astype(np.int64),
-        cst_at=np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero).astype(np.int64),
-        lin_at=np.select([order == 0, order == 1], [N + body, N + n + body], zero).astype(np.int64))
-
-
-def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: _Rows,
+def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: RowLayout,
                  want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
+    """Peaks of one chunk of scenarios by modal sums; returns them and the scenarios that must fall back."""
     n = len(model.bodies)
     mass, k, c = P["masses"], P["stiffness"], P["damping"]
     T, F = P["duration"][:, 0], P["peak_force"]
@@ -327,14 +305,11 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
+    """Scenario ``s`` of the parameter arrays ``P`` as a model of its own."""
     bodies = [Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
               for i, b in enumerate(model.bodies)]
     elements = [replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j])
                 for j, e in enumerate(model.elements)]
-    loads = [Load(ld.body, _pulse(kind, P["peak_force"][s, j], P["duration"][s, 0]))
+    loads = [Load(ld.body, make_pulse(kind, peak_force=float(P["peak_force"][s, j]), duration=float(P["duration"][s, 0])))
              for j, ld in enumerate(model.loads)]
     return LinearModel(bodies, elements, loads)
-
-
-def _pulse(kind: str, F: float, T: float) -> Pulse:
-    return make_pulse(kind, peak_force=float(F), duration=float(T))
