@@ -1,14 +1,22 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Force pulses as piecewise closed-form segments."""
+"""Force pulses: each shape is defined once, as closed-form segments in its peak force and duration.
+
+The same definition (:meth:`Shaped.shape`) gives the piecewise form of a single run (:meth:`Pulse.segments`)
+and, evaluated with arrays over scenarios, the modal form of the batch evaluator (:meth:`Shaped.batch_pieces`).
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
 
 
 @dataclass(frozen=True)
@@ -33,7 +41,7 @@ class Segment:
     terms: tuple[Term, ...]
 
 
-def _eval_terms(terms: Sequence[Term], s: NDArray[np.float64], order: int) -> NDArray[np.float64]:
+def _eval_terms(terms: Sequence[Term], s: Array, order: int) -> Array:
     out = np.zeros_like(s)
     for tm in terms:
         if tm.kind == "poly":
@@ -62,12 +70,12 @@ class Pulse:
         """Closed-form pieces, ordered and non-overlapping."""
         raise NotImplementedError
 
-    def breakpoints(self) -> NDArray[np.float64]:
+    def breakpoints(self) -> Array:
         """Times where the closed form changes [s]."""
         segs = self.segments()
         return np.unique(np.array([x for s in segs for x in (s.start, s.end)], dtype=float))
 
-    def evaluate(self, t: ArrayLike, order: int = 0) -> NDArray[np.float64]:
+    def evaluate(self, t: ArrayLike, order: int = 0) -> Array:
         """Force [N] (``order=0``) or its time derivatives at times ``t`` [s]."""
         t = np.asarray(t, dtype=float)
         out = np.zeros_like(t)
@@ -77,7 +85,7 @@ class Pulse:
                 out[mask] = _eval_terms(seg.terms, t[mask] - seg.start, order)
         return out
 
-    def __call__(self, t: ArrayLike) -> NDArray[np.float64]:
+    def __call__(self, t: ArrayLike) -> Array:
         return self.evaluate(t)
 
     def impulse(self) -> float:
@@ -97,6 +105,21 @@ class Pulse:
         raise NotImplementedError
 
 
+@dataclass(frozen=True)
+class ModalPiece:
+    """One piece of a pulse for S scenarios of the batch evaluator, on ``[start, start + length)``.
+
+    Load ``l`` is ``Re(sum_r g[:, l, r] exp(nu[:, r] s)) + p0[:, l] + p1[:, l] s`` in local time ``s``.
+    """
+
+    start: Array  # (S,)
+    length: Array  # (S,)
+    nu: CArray  # (S, R)
+    g: CArray  # (S, L, R)
+    p0: Array  # (S, L)
+    p1: Array  # (S, L)
+
+
 def _check(peak_force: float, duration: float) -> tuple[float, float]:
     F, T = float(peak_force), float(duration)
     if not math.isfinite(F):
@@ -107,7 +130,9 @@ def _check(peak_force: float, duration: float) -> tuple[float, float]:
 
 
 @dataclass(frozen=True)
-class _Shaped(Pulse):
+class Shaped(Pulse):
+    """A pulse shape given by its peak force and duration: the base of the four shaped pulses."""
+
     peak_force: float
     duration: float
 
@@ -116,12 +141,52 @@ class _Shaped(Pulse):
         object.__setattr__(self, "peak_force", F)
         object.__setattr__(self, "duration", T)
 
+    @staticmethod
+    def shape(F: Any, T: Any) -> tuple[Segment, ...]:
+        """The closed form on the support, in peak force ``F`` and duration ``T``.
+
+        Floats give the pulse's segments; arrays over scenarios (``F`` (S, L), ``T`` (S, 1)) the same
+        segments with array bounds and coefficients, for :meth:`batch_pieces`.
+        """
+        raise NotImplementedError
+
+    def segments(self) -> tuple[Segment, ...]:
+        return self.shape(self.peak_force, self.duration)
+
+    @classmethod
+    def batch_pieces(cls, F: Array, T: Array) -> list[ModalPiece]:
+        """The pulses of S scenarios (peak forces ``F`` (S, L), durations ``T`` (S,)) as exponential sums.
+
+        ``a sin(w s) + b cos(w s)`` is the conjugate pair ``(b -+ i a) / 2 exp(+-i w s)``; a polynomial term
+        goes to ``p0``, ``p1``.
+        """
+        S, L = F.shape
+        out = []
+        for seg in cls.shape(F, T[:, None]):
+            nu: list[CArray] = []
+            g: list[CArray] = []
+            p0, p1 = np.zeros((S, L)), np.zeros((S, L))
+            for tm in seg.terms:
+                if tm.kind == "poly":
+                    p0 = p0 + tm.a
+                    p1 = p1 + tm.b
+                else:
+                    w = np.array(np.broadcast_to(tm.w, (S, 1))[:, 0], dtype=float)
+                    nu += [1j * w, -1j * w]
+                    g += [np.broadcast_to(0.5 * (tm.b - 1j * tm.a), (S, L)),
+                          np.broadcast_to(0.5 * (tm.b + 1j * tm.a), (S, L))]
+            start = np.array(np.broadcast_to(seg.start, (S, 1))[:, 0], dtype=float)
+            length = np.array(np.broadcast_to(seg.end - seg.start, (S, 1))[:, 0], dtype=float)
+            out.append(ModalPiece(start, length, np.stack(nu, axis=1) if nu else np.zeros((S, 0), complex),
+                                  np.stack(g, axis=2) if g else np.zeros((S, L, 0), complex), p0, p1))
+        return out
+
     def to_dict(self) -> dict[str, object]:
         return {"pulse": self.kind, "peak_force": self.peak_force, "duration": self.duration}
 
 
 @dataclass(frozen=True)
-class HalfSine(_Shaped):
+class HalfSine(Shaped):
     """``F sin(pi t / T)`` on ``[0, T)``, the paper's pulse.
 
     Parameters
@@ -139,43 +204,43 @@ class HalfSine(_Shaped):
 
     kind = "half_sine"
 
-    def segments(self) -> tuple[Segment, ...]:
-        return (Segment(0.0, self.duration, (Term("sin", self.peak_force, 0.0, math.pi / self.duration),)),)
+    @staticmethod
+    def shape(F: Any, T: Any) -> tuple[Segment, ...]:
+        return (Segment(0.0, T, (Term("sin", F, 0.0, math.pi / T),)),)
 
 
 @dataclass(frozen=True)
-class Haversine(_Shaped):
+class Haversine(Shaped):
     """``F sin^2(pi t / T)`` on ``[0, T)``."""
 
     kind = "haversine"
 
-    def segments(self) -> tuple[Segment, ...]:
-        F, w = self.peak_force, 2 * math.pi / self.duration
-        return (Segment(0.0, self.duration, (Term("poly", F / 2, 0.0), Term("sin", 0.0, -F / 2, w))),)
+    @staticmethod
+    def shape(F: Any, T: Any) -> tuple[Segment, ...]:
+        return (Segment(0.0, T, (Term("poly", F / 2, 0.0), Term("sin", 0.0, -F / 2, 2 * math.pi / T))),)
 
 
 @dataclass(frozen=True)
-class Triangular(_Shaped):
+class Triangular(Shaped):
     """Symmetric triangle on ``[0, T)`` peaking at ``F`` at ``T/2``."""
 
     kind = "triangular"
 
-    def segments(self) -> tuple[Segment, ...]:
-        F, h = self.peak_force, self.duration / 2
-        return (
-            Segment(0.0, h, (Term("poly", 0.0, F / h),)),
-            Segment(h, self.duration, (Term("poly", F, -F / h),)),
-        )
+    @staticmethod
+    def shape(F: Any, T: Any) -> tuple[Segment, ...]:
+        h = T / 2
+        return (Segment(0.0, h, (Term("poly", 0.0, F / h),)), Segment(h, T, (Term("poly", F, -F / h),)))
 
 
 @dataclass(frozen=True)
-class Rectangular(_Shaped):
+class Rectangular(Shaped):
     """Constant ``F`` on ``[0, T)``."""
 
     kind = "rectangular"
 
-    def segments(self) -> tuple[Segment, ...]:
-        return (Segment(0.0, self.duration, (Term("poly", self.peak_force, 0.0),)),)
+    @staticmethod
+    def shape(F: Any, T: Any) -> tuple[Segment, ...]:
+        return (Segment(0.0, T, (Term("poly", F, 0.0),)),)
 
 
 @dataclass(frozen=True, init=False)
@@ -227,6 +292,10 @@ class Tabulated(Pulse):
         return {"pulse": self.kind, "samples": [list(p) for p in zip(self.times, self.forces, strict=True)]}
 
 
+#: The shaped pulses by kind; each has a batch (modal) form.
+SHAPES: dict[str, type[Shaped]] = {
+    "half_sine": HalfSine, "haversine": Haversine, "triangular": Triangular, "rectangular": Rectangular,
+}
 PULSE_KINDS = ("half_sine", "haversine", "triangular", "rectangular", "tabulated")
 
 
@@ -240,9 +309,6 @@ def make_pulse(kind: str, *, peak_force: float = 0.0, duration: float = 0.0,
         if arr.ndim != 2 or arr.shape[1] != 2:
             raise ValueError("samples must be a list of [time, force] pairs")
         return Tabulated(arr[:, 0], arr[:, 1])
-    classes: dict[str, type[_Shaped]] = {
-        "half_sine": HalfSine, "haversine": Haversine, "triangular": Triangular, "rectangular": Rectangular,
-    }
-    if kind not in classes:
+    if kind not in SHAPES:
         raise ValueError(f"unknown pulse kind {kind!r}; expected one of {PULSE_KINDS}")
-    return classes[kind](peak_force, duration)
+    return SHAPES[kind](peak_force, duration)

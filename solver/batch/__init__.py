@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..linalg.eigen import eigenvalues
 from ..linear import simulate_linear
 from ..model import Body, LinearModel, Load
-from ..pulses import make_pulse
+from ..pulses import SHAPES, ModalPiece, make_pulse
 from ..results import BODY_QUANTITIES
 from .layout import RowLayout, row_layout
 from .modal import modal_inverse, modal_piece, modal_start, modal_vectors, spectrum_check
@@ -29,7 +29,7 @@ from .search import search
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
-BATCH_PULSES = ("half_sine", "haversine", "triangular", "rectangular")
+BATCH_PULSES = tuple(SHAPES)
 _COND_LIMIT = 1e6
 _MAX_SEARCH = 8192
 
@@ -63,42 +63,14 @@ class BatchPeaks:
         return self.channels.index(channel)
 
 
-@dataclass
-class _Piece:
-    start: Array  # (S,)
-    length: Array  # (S,)
-    nu: CArray  # (S, R)
-    g: CArray  # (S, L, R)
-    p0: Array  # (S, L)
-    p1: Array  # (S, L)
-
-
-def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[_Piece]:
-    """The pulse's pieces as exponential sums per scenario, and the free piece after it."""
+def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[ModalPiece]:
+    """The pulse's pieces (its batch form, :meth:`solver.pulses.Shaped.batch_pieces`) and the free piece after it."""
+    if kind not in BATCH_PULSES:
+        raise ValueError(f"batch evaluation supports pulses {BATCH_PULSES}, not {kind!r}")
     S, L = F.shape
     z = np.zeros((S, L))
-    nor = np.zeros((S, 0), complex)
-    gor = np.zeros((S, L, 0), complex)
-    zero = np.zeros(S)
-    w = math.pi / T
-    if kind == "half_sine":
-        nu = np.stack([1j * w, -1j * w], axis=1)
-        g = np.stack([-0.5j * F, 0.5j * F], axis=2)
-        pieces = [_Piece(zero, T, nu, g, z, z)]
-    elif kind == "haversine":
-        nu = np.stack([2j * w, -2j * w], axis=1)
-        g = np.stack([-0.25 * F, -0.25 * F], axis=2).astype(complex)
-        pieces = [_Piece(zero, T, nu, g, 0.5 * F, z)]
-    elif kind == "triangular":
-        half = T / 2
-        slope = F / half[:, None]
-        pieces = [_Piece(zero, half, nor, gor, z, slope), _Piece(half, half, nor, gor, F, -slope)]
-    elif kind == "rectangular":
-        pieces = [_Piece(zero, T, nor, gor, F, z)]
-    else:
-        raise ValueError(f"batch evaluation supports pulses {BATCH_PULSES}, not {kind!r}")
-    pieces.append(_Piece(T, end - T, nor, gor, z, z))
-    return pieces
+    free = ModalPiece(T, end - T, np.zeros((S, 0), complex), np.zeros((S, L, 0), complex), z, z)
+    return [*SHAPES[kind].batch_pieces(F, T), free]
 
 
 def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) -> Array:
