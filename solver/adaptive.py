@@ -1,29 +1,34 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""A general adaptive integrator with event location: the cross-check of the exact event solver.
+"""The independent cross-check of the event solver: ``solve_ivp`` with one terminal event per switching condition.
 
-Element forces and switching functions are evaluated from the laws directly (not from the
-assembled matrices); ``scipy.integrate.solve_ivp`` integrates between events and locates them.
-It also serves as the fallback for laws that are not piecewise linear.
+Element forces, switching conditions, the transitions between modes and the settling of the modes at an instant
+are written out here, element by element, from the element laws (docs/model.md, "Element laws"; the docstrings of
+:class:`~solver.ElasticPlastic` and :class:`~solver.Contact`); nothing of the event solver's state machine or of
+its assembled systems is shared. Loads come from the pulses' closed-form segments. It also serves as the fallback
+for laws that are not piecewise linear.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .events.config import Config, initial_config, transition
-from .events.phases import settle
-from .exosystem import ExoPiece, exo_pieces
 from .laws import ELASTIC, LOCKED, OPEN, PLASTIC, STATE_NAMES, UNLOADING, Contact, ElasticPlastic, NonlinearModel
 from .linear import grid_size
 from .model import Element
+from .pulses import Segment
 
 Array = NDArray[np.float64]
+Event = tuple[float, str, str, str]  # time, element, state before, state after
+
+HYSTERESIS = 1e-10  # an event fires once its guard exceeds this times the guard's scale at the phase start
+SIGN_TOL = 1e-12  # a guard's derivative decides its sign where it exceeds this times its scale
 
 
 @dataclass
@@ -48,7 +53,7 @@ class AdaptiveResult:
     deformation: Array
     force: Array
     state: NDArray[np.int8]
-    events: list[tuple[float, str, str, str]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     dynamic_crush: float | None = None
     time_of_dynamic_crush: float | None = None
     time_of_separation: float | None = None
@@ -58,112 +63,408 @@ class AdaptiveResult:
     message: str = ""
 
 
+# ------------------------------------------------------------------------------------------- one element
+
+
 @dataclass
-class _Guard:
-    """``alpha d + beta d' + gamma (+ mu * constraint force)`` of one element."""
+class _Mode:
+    """What an element's law remembers: its mode, backbone segment and largest deformation, and whether it is
+    open while still compressed (its force clipped at zero by its damper)."""
 
-    laws: _Laws
-    Dj: Array
-    alpha: float
-    beta: float
-    gamma: float
-    lam_index: int = -1
-    mu: float = 0.0
+    mode: int = ELASTIC
+    seg: int = 0
+    dmax: float = 0.0
+    clip: bool = False
 
-    def __call__(self, t: float, x: Array, v: Array) -> float:
-        val = self.alpha * float(self.Dj @ x) + self.beta * float(self.Dj @ v) + self.gamma
-        if self.lam_index >= 0:
-            val += self.mu * float(self.laws.forces(t, x, v)[0][self.lam_index])
-        return val
+
+AnyElement = Element | ElasticPlastic | Contact
+#: A switching condition ``alpha d + beta d' + gamma + mu lambda > 0`` of one element (``lambda`` its force
+#: while locked) and the transition it triggers.
+Guard = tuple[str, float, float, float, float]
+
+
+def _loading(e: ElasticPlastic, dmax: float) -> _Mode:
+    """On the backbone at deformation ``dmax``: elastic on a first segment from zero force, else plastic."""
+    seg = e.segment(dmax)
+    return _Mode(ELASTIC if seg == 0 and e.forces[0] == 0.0 else PLASTIC, seg, dmax)
+
+
+def _initial(e: AnyElement, d: float, rate: float) -> _Mode:
+    """The mode at t = 0 from the deformation and its rate (the settling at t = 0 refines it)."""
+    if isinstance(e, Contact):
+        return _Mode(ELASTIC if d > e.gap or (d == e.gap and rate > 0) else OPEN)
+    if isinstance(e, ElasticPlastic):
+        if d > 0:
+            return _loading(e, d)
+        if d < 0 or rate < 0:
+            return _Mode(OPEN)
+        if rate == 0 and e.forces[0] > 0:
+            return _Mode(LOCKED)  # a rigid-plastic element at rest holds any force below its onset
+        return _loading(e, 0.0)
+    return _Mode()
+
+
+def _branch(e: AnyElement, st: _Mode) -> tuple[float, float, float]:
+    """The force ``offset + rate d + damping d'`` of the law's current branch (zero while open or locked)."""
+    if isinstance(e, Element):
+        return 0.0, e.stiffness, e.damping
+    if st.mode in (OPEN, LOCKED):
+        return 0.0, 0.0, 0.0
+    if isinstance(e, Contact):
+        return -e.stiffness * e.gap, e.stiffness, e.damping
+    if st.mode == UNLOADING:
+        ku = e.unloading_stiffness
+        return e.backbone(st.dmax) - ku * st.dmax, ku, e.damping
+    return e.forces[st.seg] - e.slopes[st.seg] * e.points[st.seg], e.slopes[st.seg], e.damping
+
+
+def _force(e: AnyElement, st: _Mode, d: float, rate: float) -> float:
+    """The law's force at deformation ``d`` and rate ``rate`` in its current mode (a locked one's is a constraint)."""
+    if isinstance(e, Element):
+        return e.stiffness * d + e.damping * rate
+    if st.mode in (OPEN, LOCKED):
+        return 0.0
+    if isinstance(e, Contact):
+        return e.stiffness * (d - e.gap) + e.damping * rate
+    if st.mode == UNLOADING:
+        return e.backbone(st.dmax) + e.unloading_stiffness * (d - st.dmax) + e.damping * rate
+    return e.backbone(d) + e.damping * rate
+
+
+def _contact_guards(e: Contact, st: _Mode) -> list[Guard]:
+    """A contact closes when ``d`` reaches its gap and opens when its force falls to zero; opened by its damper
+    while still compressed, it re-engages when spring and damper push again, or separates below the gap."""
+    k, c, gap = e.stiffness, e.damping, e.gap
+    if st.mode == OPEN and st.clip:
+        return [("engage", k, c, -k * gap, 0.0), ("separate", -1.0, 0.0, gap, 0.0)]
+    if st.mode == OPEN:
+        return [("close", 1.0, 0.0, -gap, 0.0)]
+    return [("open", -k, -c, k * gap, 0.0)]
+
+
+def _crush_guards(e: ElasticPlastic, st: _Mode) -> list[Guard]:
+    """The switching conditions of an elastic-plastic element in its current mode (docs/model.md)."""
+    dm, ku, c = st.dmax, e.unloading_stiffness, e.damping
+    if st.mode in (ELASTIC, PLASTIC):  # loading: the next backbone breakpoint, or the rate turning negative
+        nxt = [("next", 1.0, 0.0, -e.points[st.seg + 1], 0.0)] if st.seg + 1 < len(e.points) else []
+        return [*nxt, ("unload", 0.0, -1.0, 0.0, 0.0)]
+    fb = e.backbone(dm)
+    if st.mode == UNLOADING:  # back on the backbone at dmax, or the force falling to zero
+        return [("reload", 1.0, 0.0, -dm, 0.0), ("open", -ku, -c, -(fb - ku * dm), 0.0)]
+    if st.mode == LOCKED:  # the constraint force above the backbone's, or below zero
+        return [("yield", 0.0, 0.0, -fb, 1.0), ("open", 0.0, 0.0, 0.0, -1.0)]
+    if st.clip:
+        return [("engage", ku, c, fb - ku * dm, 0.0), ("separate", -1.0, 0.0, e.permanent_set(dm), 0.0)]
+    return [("close", 1.0, 0.0, -e.permanent_set(dm), 0.0)]
+
+
+def _guards(e: AnyElement, st: _Mode) -> list[Guard]:
+    """Every switching condition of element ``e`` in mode ``st``."""
+    if isinstance(e, Contact):
+        return _contact_guards(e, st)
+    if isinstance(e, ElasticPlastic):
+        return _crush_guards(e, st)
+    return []
+
+
+def _transition(e: AnyElement, st: _Mode, tag: str, d: float) -> _Mode:
+    """The mode after switching condition ``tag`` fires at deformation ``d``."""
+    if tag == "open":  # a rigid element has no spring to relax through its damper
+        return replace(st, mode=OPEN, clip=not (isinstance(e, ElasticPlastic) and e.rigid_unloading))
+    if tag == "separate":
+        return replace(st, clip=False)
+    if tag == "engage":
+        return replace(st, clip=False, mode=ELASTIC if isinstance(e, Contact) else UNLOADING)
+    if isinstance(e, Contact):  # closes
+        return replace(st, mode=ELASTIC)
+    assert isinstance(e, ElasticPlastic)
+    if tag == "next":
+        return replace(st, seg=st.seg + 1, mode=PLASTIC)
+    if tag == "unload":
+        return replace(st, dmax=max(st.dmax, d), mode=LOCKED if e.rigid_unloading else UNLOADING)
+    if tag in ("reload", "yield"):
+        return _loading(e, max(st.dmax, d))
+    # closes at its permanent set: onto the unloading line, or onto the backbone if it has none
+    if e.permanent_set(st.dmax) < st.dmax:
+        return replace(st, mode=UNLOADING)
+    return _loading(e, max(st.dmax, d))
+
+
+# ------------------------------------------------------------------------------------------ the network
 
 
 class _Laws:
-    """Forces and switching functions of a configuration, straight from the element laws."""
+    """Forces, accelerations and switching conditions of the network in one configuration on one pulse piece."""
 
-    def __init__(self, model: NonlinearModel, cfg: Config, loads: Callable[[float], Array]) -> None:
+    def __init__(self, model: NonlinearModel, cfg: list[_Mode], loads: list[tuple[int, Segment | None]]) -> None:
         self.model, self.cfg, self.loads = model, cfg, loads
         self.D = model.D
+        self.absD = np.abs(model.D)
         self.minv = 1.0 / model.masses
-        self.locked = [j for j, md in enumerate(cfg.modes) if md == LOCKED]
-        self.body = [model.body_names.index(ld.body) for ld in model.loads]
+        self.locked = [j for j, st in enumerate(cfg) if st.mode == LOCKED]
+        self.branches = np.array([_branch(e, st) for e, st in zip(model.elements, cfg, strict=True)],
+                                 dtype=float).reshape(len(cfg), 3)
+        self.lam_map = None
+        if self.locked:
+            # locked elements hold their deformation: the constraint forces of the projected equations of motion
+            G = self.D[self.locked]
+            self.lam_map = np.linalg.pinv(G @ (self.minv[:, None] * G.T)) @ (G * self.minv[None, :])
+        self.guards = [(j, g) for j, e in enumerate(model.elements) for g in _guards(e, cfg[j])]
+
+    def load(self, t: float, order: int = 0) -> Array:
+        """The loads' ``order``-th derivatives at time ``t``."""
+        return np.array([0.0 if seg is None else float(seg.evaluate(t, order)) for _, seg in self.loads])
 
     def forces(self, t: float, x: Array, v: Array) -> tuple[Array, Array]:
-        """Element forces (compression positive) and body accelerations."""
+        """Element forces (compression positive) and body accelerations, straight from the laws."""
         d, dd = self.D @ x, self.D @ v
-        F = np.zeros(len(self.model.elements))
-        for j, e in enumerate(self.model.elements):
-            md = self.cfg.modes[j]
-            if isinstance(e, Element):
-                F[j] = e.stiffness * d[j] + e.damping * dd[j]
-            elif md in (OPEN, LOCKED):
-                F[j] = 0.0
-            elif isinstance(e, Contact):
-                F[j] = e.stiffness * (d[j] - e.gap) + e.damping * dd[j]
-            elif md == UNLOADING:
-                dm = self.cfg.dmax[j]
-                F[j] = e.backbone(dm) + e.unloading_stiffness * (d[j] - dm) + e.damping * dd[j]
-            else:
-                F[j] = e.backbone(d[j]) + e.damping * dd[j]
+        F = np.array([_force(e, st, d[j], dd[j]) for j, (e, st) in enumerate(zip(self.model.elements, self.cfg,
+                                                                                 strict=True))])
         f = -self.D.T @ F
-        if self.model.loads:
-            u = self.loads(t)
-            for li, b in enumerate(self.body):
+        if self.loads:
+            u = self.load(t)
+            for li, (b, _) in enumerate(self.loads):
                 f[b] += u[li]
-        if self.locked:
-            G = self.D[self.locked]
-            S = G @ (self.minv[:, None] * G.T)
-            lam = np.linalg.lstsq(S, G @ (self.minv * f), rcond=None)[0]
-            f = f - G.T @ lam
+        return self._constrained(F, f)
+
+    def _constrained(self, F: Array, f: Array) -> tuple[Array, Array]:
+        """Forces and accelerations with the locked elements' constraint forces taken out of the body forces."""
+        if self.lam_map is not None:
+            lam = self.lam_map @ f
+            f = f - self.D[self.locked].T @ lam
             F[self.locked] = lam
         return F, self.minv * f
 
-    def guard_functions(self) -> list[_Guard]:
-        """One cheap function per guard, in the order of :meth:`guards`."""
-        out: list[_Guard] = []
-        for j, e in enumerate(self.model.elements):
-            Dj = self.D[j]
-            md, clip = self.cfg.modes[j], self.cfg.clip[j]
+    def _motion(self, p: Array, q: Array, u: Array, constant: bool, bound: bool) -> tuple[Array, Array]:
+        """Forces and accelerations of the current branches at displacements ``p``, velocities ``q`` and loads
+        ``u``, without their constant parts unless ``constant``; with ``bound``, their absolute bounds from
+        absolute ``p``, ``q``, ``u`` (the scale against which a derivative stands out of rounding)."""
+        off, rate, damp = self.branches.T
+        D = self.absD if bound else self.D
+        if bound:
+            off, rate, damp = np.abs(off), np.abs(rate), np.abs(damp)
+        F = rate * (D @ p) + damp * (D @ q) + (off if constant else 0.0)
+        F[self.locked] = 0.0
+        f = (D.T @ F) if bound else -(D.T @ F)
+        for li, (b, _) in enumerate(self.loads):
+            f[b] += u[li]
+        if not bound or self.lam_map is None:
+            return self._constrained(F, f)
+        lam = np.abs(self.lam_map) @ f
+        F[self.locked] = lam
+        return F, self.minv * (f + self.absD[self.locked].T @ lam)
 
-            def g(alpha: float, beta: float, gamma: float, mu: float = 0.0, Dj: Array = Dj, j: int = j) -> _Guard:
-                return _Guard(self, Dj, alpha, beta, gamma, j if mu else -1, mu)
-
-            if isinstance(e, Contact):
-                k, c, gap = e.stiffness, e.damping, e.gap
-                if md == OPEN and clip:
-                    out += [g(k, c, -k * gap), g(-1.0, 0.0, gap)]
-                elif md == OPEN:
-                    out.append(g(1.0, 0.0, -gap))
-                else:
-                    out.append(g(-k, -c, k * gap))
-            elif isinstance(e, ElasticPlastic):
-                dm, ku, c = self.cfg.dmax[j], e.unloading_stiffness, e.damping
-                if md in (ELASTIC, PLASTIC):
-                    if self.cfg.segs[j] + 1 < len(e.points):
-                        out.append(g(1.0, 0.0, -e.points[self.cfg.segs[j] + 1]))
-                    out.append(g(0.0, -1.0, 0.0))
-                elif md == UNLOADING:
-                    fb = e.backbone(dm)
-                    out += [g(1.0, 0.0, -dm), g(-ku, -c, -(fb - ku * dm))]
-                elif md == LOCKED:
-                    out += [g(0.0, 0.0, -e.backbone(dm), 1.0), g(0.0, 0.0, 0.0, -1.0)]
-                elif clip:
-                    fb = e.backbone(dm)
-                    out += [g(ku, c, fb - ku * dm), g(-1.0, 0.0, e.permanent_set(dm))]
-                else:
-                    out.append(g(1.0, 0.0, -e.permanent_set(dm)))
+    def leading_signs(self, t: float, x: Array, v: Array) -> list[float]:
+        """Sign of every guard just after the instant: that of its first time derivative (up to the third) that
+        stands out of rounding, 0 if none does."""
+        X, SX = [x, v], [np.abs(x), np.abs(v)]
+        lam, slam = [], []
+        for k in range(4):
+            u = self.load(t, k)
+            F, acc = self._motion(X[k], X[k + 1], u, k == 0, False)
+            Fb, accb = self._motion(SX[k], SX[k + 1], np.abs(u), k == 0, True)
+            X.append(acc)
+            SX.append(accb)
+            lam.append(F)
+            slam.append(Fb)
+        out = []
+        for j, (_, alpha, beta, gamma, mu) in self.guards:
+            sign = 0.0
+            for k in range(4):
+                val = alpha * (self.D[j] @ X[k]) + beta * (self.D[j] @ X[k + 1]) + mu * lam[k][j]
+                scale = abs(alpha) * (self.absD[j] @ SX[k]) + abs(beta) * (self.absD[j] @ SX[k + 1])
+                scale += abs(mu) * slam[k][j]
+                if k == 0:
+                    val, scale = val + gamma, scale + abs(gamma)
+                if abs(val) > SIGN_TOL * scale + 1e-300:
+                    sign = 1.0 if val > 0 else -1.0
+                    break
+            out.append(sign)
         return out
 
+    def event_functions(self, t: float, x: Array, v: Array) -> list[Callable[[float, Array], float]]:
+        """One terminal event per guard, firing once the guard exceeds ``HYSTERESIS`` times its scale at the
+        phase start ``(t, x, v)``, so that an event just located does not fire again from its root's rounding."""
+        n = x.size
+        Fb, _ = self._motion(np.abs(x), np.abs(v), np.abs(self.load(t)), True, True)
+        fns = []
+        for j, (_, alpha, beta, gamma, mu) in self.guards:
+            scale = abs(alpha) * (self.absD[j] @ np.abs(x)) + abs(beta) * (self.absD[j] @ np.abs(v)) + abs(gamma)
+            eps = HYSTERESIS * (scale + abs(mu) * Fb[j])
 
-def _exo_state(ex: ExoPiece, s: float) -> Array:
-    """Closed-form exosystem state: ``[1, s]`` for polynomial terms, ``[sin, cos](w s)`` for sines."""
-    w = np.empty(ex.S.shape[0])
-    for i0 in range(0, w.size, 2):
-        om = ex.S[i0, i0 + 1]
-        if om == 0.0:
-            w[i0], w[i0 + 1] = 1.0, s
-        else:
-            w[i0], w[i0 + 1] = math.sin(om * s), math.cos(om * s)
-    return w
+            def fn(tt: float, yy: Array, j: int = j, Dj: Array = self.D[j], a: float = alpha, b: float = beta,
+                   g: float = gamma, mu: float = mu, eps: float = eps) -> float:
+                val = a * float(Dj @ yy[:n]) + b * float(Dj @ yy[n:]) + g
+                if mu:
+                    val += mu * float(self.forces(tt, yy[:n], yy[n:])[0][j])
+                return val - eps
+
+            fn.terminal = True  # type: ignore[attr-defined]
+            fn.direction = 1.0  # type: ignore[attr-defined]
+            fns.append(fn)
+        return fns
+
+
+def _transitions(model: NonlinearModel, cfg: list[_Mode], fired: list[tuple[int, str]], x: Array) -> list[_Mode]:
+    """The configuration after the switching conditions ``fired`` (element, tag), in order, at displacements x."""
+    out = list(cfg)
+    d = model.D @ x
+    for j, tag in fired:
+        out[j] = _transition(model.elements[j], out[j], tag, float(d[j]))
+    return out
+
+
+def _settle(model: NonlinearModel, cfg: list[_Mode], loads: list[tuple[int, Segment | None]], t: float, x: Array,
+            v: Array) -> tuple[list[_Mode], _Laws]:
+    """Switch elements (the first violated condition of each, round by round) until no switching condition
+    holds just after the instant."""
+    for _ in range(4 * len(model.elements) + 8):
+        laws = _Laws(model, cfg, loads)
+        fired: list[tuple[int, str]] = []
+        for (j, g), sign in zip(laws.guards, laws.leading_signs(t, x, v), strict=True):
+            if sign > 0 and all(j != jj for jj, _ in fired):
+                fired.append((j, g[0]))
+        if not fired:
+            return cfg, laws
+        cfg = _transitions(model, cfg, fired, x)
+    raise RuntimeError("element modes did not settle")
+
+
+# ----------------------------------------------------------------------------------------- integration
+
+
+Loads = list[tuple[int, Segment | None]]  # per load: its body and its pulse's segment on the piece (None: zero)
+
+
+def _pieces(model: NonlinearModel, end_time: float) -> list[tuple[float, float, Loads]]:
+    """The pulse pieces ``[a, b)`` between consecutive breakpoints of every load, with each load's segment."""
+    cuts = {0.0, float(end_time)}
+    for ld in model.loads:
+        cuts.update(float(x) for x in ld.pulse.breakpoints() if 0.0 < x < end_time)
+    edges = sorted(cuts)
+    out = []
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        loads = [(model.body_names.index(ld.body), next((sg for sg in ld.pulse.segments() if sg.start <= a < sg.end),
+                                                        None)) for ld in model.loads]
+        out.append((a, b, loads))
+    return out
+
+
+class _Run:
+    """The integration from phase to phase, its samples, events and impact measures."""
+
+    def __init__(self, model: NonlinearModel, end_time: float, output_interval: float, ivp: dict[str, Any],
+                 max_events: int) -> None:
+        self.model, self.ivp, self.max_events = model, ivp, max_events
+        h = float(output_interval)
+        self.tg = np.arange(grid_size(end_time, h), dtype=float) * h
+        n, m, ns = len(model.bodies), len(model.elements), self.tg.size
+        self.n = n
+        self.Y = np.full((2 * n, ns), np.nan)
+        self.state = np.zeros((m, ns), dtype=np.int8)
+        d0, r0 = model.D @ model.x0, model.D @ model.v0
+        self.cfg = [_initial(e, float(d0[j]), float(r0[j])) for j, e in enumerate(model.elements)]
+        self.y = np.concatenate([model.x0, model.v0])
+        self.t = 0.0
+        self.events: list[Event] = []
+        self.phases: list[tuple[float, float, list[_Mode], _Laws]] = []
+        self.n_rhs = 0
+        self.status, self.message = 0, "adaptive solution"
+        self.bar = model.barrier_elements
+        self.ref = model.body_names.index(model.reference_body or model.body_names[0])
+        self.t_contact: float | None = None
+        self.x_contact = 0.0
+        self.t_sep: float | None = None
+        self.v_sep: float | None = None
+        self.crush: tuple[float, float] | None = None
+
+    def _record(self, before: list[_Mode], after: list[_Mode]) -> None:
+        """Every element whose mode differs between two configurations at the current time."""
+        for j, e in enumerate(self.model.elements):
+            if after[j].mode != before[j].mode:
+                self.events.append((self.t, e.name, STATE_NAMES[before[j].mode], STATE_NAMES[after[j].mode]))
+
+    def piece(self, stop: float, loads: Loads, last: bool) -> None:
+        """Integrate phase by phase to the end ``stop`` of a pulse piece (or to a failure)."""
+        n = self.n
+        while self.t < stop - 1e-15 * max(1.0, stop):
+            try:
+                cfg, laws = _settle(self.model, self.cfg, loads, self.t, self.y[:n], self.y[n:])
+            except RuntimeError as exc:
+                self.status, self.message = -2, str(exc)
+                return
+            self._record(self.cfg, cfg)
+            self.cfg = cfg
+            modes = [st.mode for st in cfg]
+            if self.t_contact is None and any(modes[j] != OPEN for j in self.bar):
+                self.t_contact, self.x_contact = self.t, float(self.y[self.ref])
+            elif self.t_contact is not None and self.t_sep is None and self.bar and all(
+                    modes[j] == OPEN for j in self.bar):
+                self.t_sep, self.v_sep = self.t, float(self.y[n + self.ref])
+            if not self._phase(laws, stop, last) or self.status:
+                return
+
+    def _phase(self, laws: _Laws, stop: float, last: bool) -> bool:
+        """One ``solve_ivp`` run to the first switching event or ``stop``; False once the run has failed."""
+        n, ref, t = self.n, self.ref, self.t
+
+        def rhs(tt: float, yy: Array) -> Array:
+            return np.concatenate([yy[n:], laws.forces(tt, yy[:n], yy[n:])[1]])
+
+        def stationary(tt: float, yy: Array) -> float:
+            return float(yy[n + ref])
+
+        stationary.direction = 1.0  # type: ignore[attr-defined]
+        fns = laws.event_functions(t, self.y[:n], self.y[n:])
+        sol = solve_ivp(rhs, (t, stop), self.y, events=[*fns, stationary], dense_output=True, **self.ivp)
+        self.n_rhs += sol.nfev
+        if sol.status < 0:
+            self.status, self.message = -1, sol.message
+            return False
+        t_end = float(sol.t[-1])
+        if self.crush is None and self.t_contact is not None and sol.t_events[-1].size:
+            ts = float(sol.t_events[-1][0])
+            self.crush = (ts, float(sol.sol(ts)[ref]))
+        tg = self.tg
+        sel = (tg >= t) & ((tg < t_end) | ((tg <= t_end) & last & (sol.status == 0)))
+        if sel.any():
+            self.Y[:, sel] = sol.sol(tg[sel])
+            self.state[:, sel] = np.array([st.mode for st in laws.cfg], dtype=np.int8)[:, None]
+        self.phases.append((t, t_end, laws.cfg, laws))
+        self.y = sol.y[:, -1].copy()
+        self.t = t_end
+        if sol.status == 1:
+            fired = [(j, g[0]) for (j, g), te in zip(laws.guards, sol.t_events, strict=False) if te.size]
+            before = self.cfg
+            self.cfg = _transitions(self.model, before, fired, self.y[:n])
+            self._record(before, self.cfg)
+            if len(self.events) > self.max_events:
+                self.status, self.message = -3, "too many events"
+                return False
+        return True
+
+    def result(self) -> AdaptiveResult:
+        """The samples, forces and accelerations on the grid, the events and the impact measures."""
+        n, m, ref, tg = self.n, len(self.model.elements), self.ref, self.tg
+        X, V = self.Y[:n], self.Y[n:]
+        acc = np.full((n, tg.size), np.nan)
+        F = np.full((m, tg.size), np.nan)
+        for t0, t1, cfg, laws in self.phases:
+            modes = np.array([st.mode for st in cfg], dtype=np.int8)
+            for k in np.nonzero((tg >= t0) & (tg <= t1))[0]:
+                if np.array_equal(self.state[:, k], modes):
+                    F[:, k], acc[:, k] = laws.forces(tg[k], X[:, k], V[:, k])
+        out = AdaptiveResult(t=tg, displacement=X, velocity=V, acceleration=acc, deformation=self.model.D @ X,
+                             force=F, state=self.state, events=self.events, n_rhs=self.n_rhs, status=self.status,
+                             message=self.message)
+        if self.t_contact is not None:
+            tc, xc = self.crush if self.crush is not None else (float(tg[np.argmin(X[ref])]), float(np.min(X[ref])))
+            out.dynamic_crush, out.time_of_dynamic_crush = self.x_contact - xc, tc
+            out.time_of_separation = self.t_sep
+            out.rebound_velocity = self.v_sep if self.v_sep is not None else float(V[ref, -1])
+        if math.isnan(float(np.sum(X))) and self.status == 0:
+            out.status, out.message = -1, "response is not finite"
+        return out
 
 
 def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: float, *,
@@ -180,130 +481,21 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
         Passed to :func:`scipy.integrate.solve_ivp`; ``atol`` is scaled per state by the initial
         speed (velocities) and the speed times ``end_time`` (displacements); None is solve_ivp's
         default (1e-6 on every state).
+    max_events : int
+        Stop (status -3) after this many switching events.
 
     Returns
     -------
     AdaptiveResult
     """
-    h = float(output_interval)
-    ns = grid_size(end_time, h)
-    tg = np.arange(ns, dtype=float) * h
-    n, m = len(model.bodies), len(model.elements)
-    exos = exo_pieces(model.loads, end_time)
+    n = len(model.bodies)
     vscale = max(1.0, float(np.max(np.abs(model.v0))))
     atol_vec = np.full(2 * n, 1e-6) if atol is None else np.concatenate(
         [np.full(n, atol * vscale * end_time), np.full(n, atol * vscale)])
-    Y = np.full((2 * n, ns), np.nan)
-    state = np.zeros((m, ns), dtype=np.int8)
-    cfg = initial_config(model)
-    cache: dict[tuple[object, ...], object] = {}
-    y = np.concatenate([model.x0, model.v0])
-    t = 0.0
-    events: list[tuple[float, str, str, str]] = []
-    n_rhs = 0
-    bar = model.barrier_elements
-    ref = model.body_names.index(model.reference_body or model.body_names[0])
-    t_contact = x_contact = None
-    t_sep = v_sep = None
-    crush: tuple[float, float] | None = None
-    status, message = 0, "adaptive solution"
-    phases: list[tuple[float, float, Config, _Laws]] = []
-    for xi, ex in enumerate(exos):
-        def w_at(tt: float, ex: ExoPiece = ex) -> Array:
-            return _exo_state(ex, tt - ex.start)
-
-        def loads(tt: float, ex: ExoPiece = ex) -> Array:
-            return np.asarray(ex.G @ _exo_state(ex, tt - ex.start))
-
-        stop = ex.end
-        while t < stop - 1e-15 * max(1.0, stop):
-            z = np.concatenate([y, w_at(t), [1.0]])
-            try:
-                new, _ = settle(model, cfg, z, ex, cache)  # type: ignore[arg-type]
-            except RuntimeError as exc:
-                status, message = -2, str(exc)
-                break
-            for j in range(m):
-                if new.modes[j] != cfg.modes[j]:
-                    events.append((t, model.elements[j].name, STATE_NAMES[cfg.modes[j]], STATE_NAMES[new.modes[j]]))
-            cfg = new
-            if t_contact is None and any(cfg.modes[j] != OPEN for j in bar):
-                t_contact, x_contact = t, float(y[ref])
-            elif t_contact is not None and t_sep is None and bar and all(cfg.modes[j] == OPEN for j in bar):
-                t_sep, v_sep = t, float(y[n + ref])
-            laws = _Laws(model, cfg, loads)
-
-            def rhs(tt: float, yy: Array, laws: _Laws = laws) -> Array:
-                _, acc = laws.forces(tt, yy[:n], yy[n:])
-                return np.concatenate([yy[n:], acc])
-
-            gfns = laws.guard_functions()
-            ng = len(gfns)
-            # a guard fires once it exceeds a hysteresis of 1e-10 of its scale, so that an event just
-            # located does not fire again from the rounding of its own root
-            sysm = cache[(cfg.key(), id(ex))]
-            eps = 1e-10 * (np.abs(sysm.guards) @ np.abs(z))  # type: ignore[attr-defined]
-            fns = []
-            for g in range(ng):
-                def fn(tt: float, yy: Array, gf: _Guard = gfns[g], e: float = float(eps[g])) -> float:
-                    return gf(tt, yy[:n], yy[n:]) - e
-                fn.terminal = True  # type: ignore[attr-defined]
-                fn.direction = 1.0  # type: ignore[attr-defined]
-                fns.append(fn)
-
-            def stationary(tt: float, yy: Array) -> float:
-                return float(yy[n + ref])
-            stationary.direction = 1.0  # type: ignore[attr-defined]
-            sol = solve_ivp(rhs, (t, stop), y, method=method, rtol=rtol, atol=atol_vec,
-                            events=[*fns, stationary], dense_output=True)
-            n_rhs += sol.nfev
-            if sol.status < 0:
-                status, message = -1, sol.message
-                break
-            t_end = float(sol.t[-1])
-            if crush is None and t_contact is not None and sol.t_events[-1].size:
-                ts = float(sol.t_events[-1][0])
-                crush = (ts, float(sol.sol(ts)[ref]))
-            sel = (tg >= t) & ((tg < t_end) | ((tg <= t_end) & (xi == len(exos) - 1) & (sol.status == 0)))
-            if sel.any():
-                Y[:, sel] = sol.sol(tg[sel])
-                state[:, sel] = np.array(cfg.modes, dtype=np.int8)[:, None]
-            phases.append((t, t_end, cfg, laws))
-            y = sol.y[:, -1].copy()
-            t = t_end
-            if sol.status == 1:
-                hits = [g for g in range(ng) if sol.t_events[g].size]
-                z = np.concatenate([y, w_at(t), [1.0]])
-                before = cfg
-                cfg = cfg.copy()
-                key = (before.key(), id(ex))
-                tags = cache[key].tags  # type: ignore[attr-defined]
-                for g in hits:
-                    transition(model, cfg, tags[g][0], tags[g][1], z)
-                for j in range(m):
-                    if cfg.modes[j] != before.modes[j]:
-                        events.append((t, model.elements[j].name, STATE_NAMES[before.modes[j]],
-                                       STATE_NAMES[cfg.modes[j]]))
-                if len(events) > max_events:
-                    status, message = -3, "too many events"
-                    break
-        if status:
+    run = _Run(model, end_time, output_interval, {"method": method, "rtol": rtol, "atol": atol_vec}, max_events)
+    pieces = _pieces(model, end_time)
+    for i, (_, stop, loads) in enumerate(pieces):
+        run.piece(stop, loads, i == len(pieces) - 1)
+        if run.status:
             break
-    X, V = Y[:n], Y[n:]
-    acc = np.full((n, ns), np.nan)
-    F = np.full((m, ns), np.nan)
-    for t0, t1, c, laws in phases:
-        sel = (tg >= t0) & (tg <= t1)
-        for k in np.nonzero(sel)[0]:
-            if np.array_equal(state[:, k], np.array(c.modes, dtype=np.int8)):
-                F[:, k], acc[:, k] = laws.forces(tg[k], X[:, k], V[:, k])  # type: ignore[attr-defined]
-    out = AdaptiveResult(t=tg, displacement=X, velocity=V, acceleration=acc, deformation=model.D @ X, force=F,
-                         state=state, events=events, n_rhs=n_rhs, status=status, message=message)
-    if t_contact is not None and x_contact is not None:
-        tc, xc = crush if crush is not None else (float(tg[np.argmin(X[ref])]), float(np.min(X[ref])))
-        out.dynamic_crush, out.time_of_dynamic_crush = x_contact - xc, tc
-        out.time_of_separation = t_sep
-        out.rebound_velocity = v_sep if v_sep is not None else float(V[ref, -1])
-    if math.isnan(float(np.sum(X))) and status == 0:
-        out.status, out.message = -1, "response is not finite"
-    return out
+    return run.result()

@@ -40,6 +40,10 @@ class Segment:
     end: float
     terms: tuple[Term, ...]
 
+    def evaluate(self, t: ArrayLike, order: int = 0) -> Array:
+        """The closed form's ``order``-th time derivative at times ``t`` [s], also outside ``[start, end)``."""
+        return _eval_terms(self.terms, np.asarray(t, dtype=float) - self.start, order)
+
 
 def _eval_terms(terms: Sequence[Term], s: Array, order: int) -> Array:
     out = np.zeros_like(s)
@@ -57,7 +61,8 @@ def _eval_terms(terms: Sequence[Term], s: Array, order: int) -> Array:
             elif order == 1:
                 out += tm.w * (tm.a * cs - tm.b * sn)
             else:
-                out += -tm.w**2 * (tm.a * sn + tm.b * cs)
+                sign = -1.0 if order % 4 in (2, 3) else 1.0
+                out += sign * tm.w**order * (tm.a * sn + tm.b * cs if order % 2 == 0 else tm.a * cs - tm.b * sn)
     return out
 
 

@@ -250,37 +250,14 @@ def errors(res, ref, upto: int | None = None) -> tuple[float, float]:
     return ex, ev
 
 
-class _ScaledGuards:
-    """A configuration's system as simulate_adaptive sees it, with its guard rows scaled."""
-
-    def __init__(self, system, factor: float) -> None:
-        self._system = system
-        self.guards = system.guards * factor
-
-    def __getattr__(self, name: str):
-        return getattr(self._system, name)
-
-
 def adaptive(model, h, end=END, max_step=math.inf, hysteresis=HYSTERESIS, **kw):
     """simulate_adaptive with solve_ivp's ``max_step`` and the event hysteresis set.
 
-    simulate_adaptive takes the hysteresis as ``1e-10 * |guard row| @ |state|`` from the systems that
-    ``settle`` caches for it; settling runs on a private cache and simulate_adaptive's cache gets the same
-    systems with scaled guard rows, so only the hysteresis changes.
+    simulate_adaptive takes the hysteresis as ``HYSTERESIS * |guard|`` (the guard's terms in absolute value at
+    the phase start); patching its ``HYSTERESIS`` changes only the hysteresis.
     """
-    real_settle = adaptive_module.settle
-    factor = hysteresis / HYSTERESIS
-
-    def settle(model, cfg, z, ex, cache):
-        private = cache.setdefault("unscaled", {})
-        out = real_settle(model, cfg, z, ex, private)
-        for key, system in private.items():
-            if key not in cache and hasattr(system, "guards"):
-                cache[key] = _ScaledGuards(system, factor)
-        return out
-
     with mock.patch.object(adaptive_module, "solve_ivp", functools.partial(solve_ivp, max_step=max_step)), \
-            mock.patch.object(adaptive_module, "settle", settle if factor != 1.0 else real_settle):
+            mock.patch.object(adaptive_module, "HYSTERESIS", hysteresis):
         return simulate_adaptive(model, end, h, **kw)
 
 
