@@ -11,7 +11,6 @@ for laws that are not piecewise linear.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -282,27 +281,34 @@ class _Laws:
             out.append(sign)
         return out
 
-    def event_functions(self, t: float, x: Array, v: Array) -> list[Callable[[float, Array], float]]:
+    def event_functions(self, t: float, x: Array, v: Array) -> list[_Event]:
         """One terminal event per guard, firing once the guard exceeds ``HYSTERESIS`` times its scale at the
         phase start ``(t, x, v)``, so that an event just located does not fire again from its root's rounding."""
-        n = x.size
         Fb, _ = self._motion(np.abs(x), np.abs(v), np.abs(self.load(t)), True, True)
-        fns = []
+        out = []
         for j, (_, alpha, beta, gamma, mu) in self.guards:
             scale = abs(alpha) * (self.absD[j] @ np.abs(x)) + abs(beta) * (self.absD[j] @ np.abs(v)) + abs(gamma)
-            eps = HYSTERESIS * (scale + abs(mu) * Fb[j])
+            out.append(_Event(self, j, (alpha, beta, gamma, mu), HYSTERESIS * (scale + abs(mu) * Fb[j])))
+        return out
 
-            def fn(tt: float, yy: Array, j: int = j, Dj: Array = self.D[j], a: float = alpha, b: float = beta,
-                   g: float = gamma, mu: float = mu, eps: float = eps) -> float:
-                val = a * float(Dj @ yy[:n]) + b * float(Dj @ yy[n:]) + g
-                if mu:
-                    val += mu * float(self.forces(tt, yy[:n], yy[n:])[0][j])
-                return val - eps
 
-            fn.terminal = True  # type: ignore[attr-defined]
-            fn.direction = 1.0  # type: ignore[attr-defined]
-            fns.append(fn)
-        return fns
+class _Event:
+    """A guard of element ``j`` less its hysteresis ``eps``, as a terminal event function of ``solve_ivp``."""
+
+    terminal = True
+    direction = 1.0
+
+    def __init__(self, laws: _Laws, j: int, coef: tuple[float, float, float, float], eps: float) -> None:
+        self.laws, self.j, self.Dj, self.n = laws, j, laws.D[j], laws.D.shape[1]
+        self.alpha, self.beta, self.gamma, self.mu = coef
+        self.eps = eps
+
+    def __call__(self, t: float, y: Array) -> float:
+        n = self.n
+        val = self.alpha * float(self.Dj @ y[:n]) + self.beta * float(self.Dj @ y[n:]) + self.gamma
+        if self.mu:
+            val += self.mu * float(self.laws.forces(t, y[:n], y[n:])[0][self.j])
+        return val - self.eps
 
 
 def _transitions(model: NonlinearModel, cfg: list[_Mode], fired: list[tuple[int, str]], x: Array) -> list[_Mode]:

@@ -89,6 +89,7 @@ def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) ->
     return arr
 
 
+# the public API: one keyword-only argument per varied quantity
 def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffness: ArrayLike | None = None,
                 damping: ArrayLike | None = None, initial_displacement: ArrayLike | None = None,
                 initial_velocity: ArrayLike | None = None, peak_force: ArrayLike | None = None,

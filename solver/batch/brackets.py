@@ -29,6 +29,7 @@ def exp_sample(ET, im, k, i):  # pragma: no cover - compiled
     return complex(ET[i, k], ET[i, im[k]] if im[k] >= 0 else 0.0)
 
 
+# numba kernel inlined into search: a bracket's numbers as scalars, written into the flat bracket arrays
 @njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
                   types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
                   types.float64, types.float64), cache=True, nogil=True, error_model="numpy",
@@ -55,6 +56,7 @@ def mark_steps(y, yp, flags, M):  # pragma: no cover - compiled
         flags[i] = np.uint8(ch) | (np.uint8(dp) << np.uint8(1))
 
 
+# numba kernel inlined into search: it reads search's arrays and scalars flat
 @njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
                   types.int64, types.complex128[::1], types.complex128[:, ::1], types.float64[:, ::1],
                   types.int64[::1], types.int64, types.float64[::1], types.float64[::1], types.float64[::1],
@@ -104,6 +106,7 @@ def dip_brackets(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, y
     return nb
 
 
+# numba kernel: a bracket's data as scalars and flat arrays, one Newton-Halley loop with its bisection fallback
 @njit(types.float64(types.int64, types.complex128[::1], types.int64[::1], types.complex128[::1],
                     types.complex128[::1], types.complex128[::1], types.float64, types.float64, types.float64,
                     types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,

@@ -221,6 +221,7 @@ def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - c
             q[s, i] = acc
 
 
+# numba kernel: every scenario's arrays flat (one call per piece for a whole chunk), its outputs preallocated
 @njit(types.void(C2, C3, C3, C3, C2, C2, C3, F2, F2, F1, F1, types.boolean, types.boolean,
                  types.int64[::1], types.int64[::1], types.int64[::1], types.int64[::1], C2, C3, F2, F2, B1),
       cache=True, nogil=True, error_model="numpy")

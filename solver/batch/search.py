@@ -30,6 +30,7 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
     return False
 
 
+# numba kernel: its scratch arrays come flat from search, so that nothing is allocated per scenario
 @njit(types.int64(types.complex128[::1], types.float64[:, :], types.float64, types.float64, types.float64,
                   types.float64, types.boolean, types.float64[::1], types.float64[::1], types.float64[::1]),
       cache=True, nogil=True, error_model="numpy")
@@ -106,6 +107,7 @@ def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, wor
     return nseg
 
 
+# 22 flat arguments, 320 lines: numba's code for it is sensitive to restructuring (timed -8 % to +20 %)
 @njit(types.void(C2, C3, F2, F2, types.int64[::1], types.int64[::1], types.int64[::1], F1, F1, B2,
                  types.boolean, F1, types.int64, types.int64, F1, types.float64,
                  types.float64, types.float64, types.float64, F3, F3, B1),

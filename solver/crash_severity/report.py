@@ -115,6 +115,7 @@ def _uniform_dt(t: Array) -> float:
     return float(dt)
 
 
+# the public API: one keyword-only argument per filter class and option
 def severity(t: ArrayLike, a: ArrayLike, *, impact_speed: float, cfc: float | None = 60,
              integration_cfc: float | None = 180, clip_cfc: float | None = 180, hic_cfc: float | None = 1000,
              asi_cfc: float | None = 180, asi_method: Literal["en1317-2010", "en1317-1998"] = "en1317-2010",

@@ -108,6 +108,7 @@ def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
     return x if lo < x < hi else 0.5 * (lo + hi)
 
 
+# numba kernel: the series terms, guard rows, samples and output passed flat
 @njit(types.void(F3, F1, types.float64, types.int64, types.int64[::1], F1, types.float64, F2, F1),
       cache=True, nogil=True, error_model="numpy")
 def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover - compiled

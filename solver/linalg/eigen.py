@@ -58,6 +58,7 @@ def balance(A):  # pragma: no cover - compiled
     return B, d
 
 
+# Numerical Recipes' hqr as one compiled loop (its deflation and shifts share state across iterations)
 @njit(types.boolean(F2, types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
 def _hqr(a, wr, wi):  # pragma: no cover - compiled
     """Eigenvalues of the upper Hessenberg matrix ``a[1:, 1:]`` (1-based, destroyed) into ``wr``/``wi`` by the
