@@ -201,8 +201,9 @@ class _Laws:
         self.absD = np.abs(model.D)
         self.minv = 1.0 / model.masses
         self.locked = [j for j, st in enumerate(cfg) if st.mode == LOCKED]
-        self.branches = np.array([_branch(e, st) for e, st in zip(model.elements, cfg, strict=True)],
-                                 dtype=float).reshape(len(cfg), 3)
+        self.branches = np.array(
+            [_branch(e, st) for e, st in zip(model.elements, cfg, strict=True)], dtype=float
+        ).reshape(len(cfg), 3)
         self.lam_map = None
         if self.locked:
             # locked elements hold their deformation: the constraint forces of the projected equations of motion
@@ -217,8 +218,9 @@ class _Laws:
     def forces(self, t: float, x: Array, v: Array) -> tuple[Array, Array]:
         """Element forces (compression positive) and body accelerations, straight from the laws."""
         d, dd = self.D @ x, self.D @ v
-        F = np.array([_force(e, st, d[j], dd[j]) for j, (e, st) in enumerate(zip(self.model.elements, self.cfg,
-                                                                                 strict=True))])
+        F = np.array(
+            [_force(e, st, d[j], dd[j]) for j, (e, st) in enumerate(zip(self.model.elements, self.cfg, strict=True))]
+        )
         f = -self.D.T @ F
         if self.loads:
             u = self.load(t)
@@ -320,8 +322,9 @@ def _transitions(model: NonlinearModel, cfg: list[_Mode], fired: list[tuple[int,
     return out
 
 
-def _settle(model: NonlinearModel, cfg: list[_Mode], loads: list[tuple[int, Segment | None]], t: float, x: Array,
-            v: Array) -> tuple[list[_Mode], _Laws]:
+def _settle(
+    model: NonlinearModel, cfg: list[_Mode], loads: list[tuple[int, Segment | None]], t: float, x: Array, v: Array
+) -> tuple[list[_Mode], _Laws]:
     """Switch elements (the first violated condition of each, round by round) until no switching condition
     holds just after the instant."""
     for _ in range(4 * len(model.elements) + 8):
@@ -350,8 +353,10 @@ def _pieces(model: NonlinearModel, end_time: float) -> list[tuple[float, float, 
     edges = sorted(cuts)
     out = []
     for a, b in zip(edges[:-1], edges[1:], strict=True):
-        loads = [(model.body_names.index(ld.body), next((sg for sg in ld.pulse.segments() if sg.start <= a < sg.end),
-                                                        None)) for ld in model.loads]
+        loads = [
+            (model.body_names.index(ld.body), next((sg for sg in ld.pulse.segments() if sg.start <= a < sg.end), None))
+            for ld in model.loads
+        ]
         out.append((a, b, loads))
     return out
 
@@ -359,8 +364,9 @@ def _pieces(model: NonlinearModel, end_time: float) -> list[tuple[float, float, 
 class _Run:
     """The integration from phase to phase, its samples, events and impact measures."""
 
-    def __init__(self, model: NonlinearModel, end_time: float, output_interval: float, ivp: dict[str, Any],
-                 max_events: int) -> None:
+    def __init__(
+        self, model: NonlinearModel, end_time: float, output_interval: float, ivp: dict[str, Any], max_events: int
+    ) -> None:
         self.model, self.ivp, self.max_events = model, ivp, max_events
         h = float(output_interval)
         self.tg = np.arange(grid_size(end_time, h), dtype=float) * h
@@ -404,8 +410,12 @@ class _Run:
             modes = [st.mode for st in cfg]
             if self.t_contact is None and any(modes[j] != OPEN for j in self.bar):
                 self.t_contact, self.x_contact = self.t, float(self.y[self.ref])
-            elif self.t_contact is not None and self.t_sep is None and self.bar and all(
-                    modes[j] == OPEN for j in self.bar):
+            elif (
+                self.t_contact is not None
+                and self.t_sep is None
+                and self.bar
+                and all(modes[j] == OPEN for j in self.bar)
+            ):
                 self.t_sep, self.v_sep = self.t, float(self.y[n + self.ref])
             if not self._phase(laws, stop, last) or self.status:
                 return
@@ -460,9 +470,19 @@ class _Run:
             for k in np.nonzero((tg >= t0) & (tg <= t1))[0]:
                 if np.array_equal(self.state[:, k], modes):
                     F[:, k], acc[:, k] = laws.forces(tg[k], X[:, k], V[:, k])
-        out = AdaptiveResult(t=tg, displacement=X, velocity=V, acceleration=acc, deformation=self.model.D @ X,
-                             force=F, state=self.state, events=self.events, n_rhs=self.n_rhs, status=self.status,
-                             message=self.message)
+        out = AdaptiveResult(
+            t=tg,
+            displacement=X,
+            velocity=V,
+            acceleration=acc,
+            deformation=self.model.D @ X,
+            force=F,
+            state=self.state,
+            events=self.events,
+            n_rhs=self.n_rhs,
+            status=self.status,
+            message=self.message,
+        )
         if self.t_contact is not None:
             tc, xc = self.crush if self.crush is not None else (float(tg[np.argmin(X[ref])]), float(np.min(X[ref])))
             out.dynamic_crush, out.time_of_dynamic_crush = self.x_contact - xc, tc
@@ -473,9 +493,16 @@ class _Run:
         return out
 
 
-def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: float, *,
-                      method: str = "DOP853", rtol: float = 1e-12, atol: float | None = 1e-14,
-                      max_events: int = 10_000) -> AdaptiveResult:
+def simulate_adaptive(
+    model: NonlinearModel,
+    end_time: float,
+    output_interval: float,
+    *,
+    method: str = "DOP853",
+    rtol: float = 1e-12,
+    atol: float | None = 1e-14,
+    max_events: int = 10_000,
+) -> AdaptiveResult:
     """Integrate a piecewise-linear network with ``solve_ivp`` and terminal event functions.
 
     Parameters
@@ -496,8 +523,11 @@ def simulate_adaptive(model: NonlinearModel, end_time: float, output_interval: f
     """
     n = len(model.bodies)
     vscale = max(1.0, float(np.max(np.abs(model.v0))))
-    atol_vec = np.full(2 * n, 1e-6) if atol is None else np.concatenate(
-        [np.full(n, atol * vscale * end_time), np.full(n, atol * vscale)])
+    atol_vec = (
+        np.full(2 * n, 1e-6)
+        if atol is None
+        else np.concatenate([np.full(n, atol * vscale * end_time), np.full(n, atol * vscale)])
+    )
     run = _Run(model, end_time, output_interval, {"method": method, "rtol": rtol, "atol": atol_vec}, max_events)
     pieces = _pieces(model, end_time)
     for i, (_, stop, loads) in enumerate(pieces):

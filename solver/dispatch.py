@@ -18,15 +18,22 @@ METHODS: dict[type, Callable[..., Any]] = {LinearModel: simulate_linear, Nonline
 
 
 @overload
-def simulate(model: LinearModel, end_time: float = ..., output_interval: float = ...,
-             *, max_samples: int = ...) -> SimulationResult: ...
+def simulate(
+    model: LinearModel, end_time: float = ..., output_interval: float = ..., *, max_samples: int = ...
+) -> SimulationResult: ...
 @overload
-def simulate(model: NonlinearModel, end_time: float = ..., output_interval: float = ...,
-             *, max_samples: int = ...) -> HybridResult: ...
+def simulate(
+    model: NonlinearModel, end_time: float = ..., output_interval: float = ..., *, max_samples: int = ...
+) -> HybridResult: ...
 
 
-def simulate(model: LinearModel | NonlinearModel, end_time: float = 2.0, output_interval: float = 1e-3,
-             *, max_samples: int = 10_000_000) -> SimulationResult | HybridResult:
+def simulate(
+    model: LinearModel | NonlinearModel,
+    end_time: float = 2.0,
+    output_interval: float = 1e-3,
+    *,
+    max_samples: int = 10_000_000,
+) -> SimulationResult | HybridResult:
     """Exact response of a lumped model to its loads and initial conditions.
 
     A :class:`LinearModel` is propagated with matrix exponentials over the pulse pieces. A

@@ -41,9 +41,13 @@ class Interval(Protocol):
     z_end: Array | None  # the left limit at ``end``
 
 
-@njit(types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64),
-      cache=True, nogil=True, error_model="numpy",
-      inline="always")
+@njit(
+    types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
 def cubic_turn(a, b, da, db):  # pragma: no cover - compiled
     """Turning point u in (0, 1) and value of the cubic with p(0) = a, p(1) = b, p'(0) = da, p'(1) = db.
 
@@ -62,8 +66,12 @@ def cubic_turn(a, b, da, db):  # pragma: no cover - compiled
     return u, a + u * (da + u * (c2 + u * c3))
 
 
-@njit(types.Tuple((types.int64[::1], types.int64[::1], F1))(F2, F2, F1, types.float64),
-      cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.Tuple((types.int64[::1], types.int64[::1], F1))(F2, F2, F1, types.float64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def plateau_candidates(Yd, Ydd, dt, frac):  # pragma: no cover - compiled
     """Steps where a derivative (rows of ``Yd``, slopes ``Ydd``) may dip across zero and back unseen.
 
@@ -100,7 +108,6 @@ def plateau_candidates(Yd, Ydd, dt, frac):  # pragma: no cover - compiled
     return rows[:n].copy(), cols[:n].copy(), us[:n].copy()
 
 
-
 @functools.lru_cache(maxsize=4096)
 def taylor_degree(x: float) -> int:
     """Smallest Taylor degree with ``x^p / p! < 1e-18`` (``x = rho * width``)."""
@@ -108,8 +115,9 @@ def taylor_degree(x: float) -> int:
     return next((q for q in range(4, TAYLOR_DEGREE) if q * math.log(x) - math.lgamma(q + 1) < -41.0), TAYLOR_DEGREE)
 
 
-def _refine(A: Array, C: Array, rows: NDArray[np.intp], z: Array, lo: Array, hi: Array,
-            t0: Array) -> tuple[Array, Array]:
+def _refine(
+    A: Array, C: Array, rows: NDArray[np.intp], z: Array, lo: Array, hi: Array, t0: Array
+) -> tuple[Array, Array]:
     """Zero of the channel derivative in each bracket by safeguarded Newton; returns (time, value)."""
     CA, CAA = C @ A, C @ A @ A
     z = np.asarray(z)  # (Na, k) states at bracket starts t0
@@ -202,16 +210,18 @@ def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Ar
         filled = 1
         while filled <= p:
             k = min(filled, p + 1 - filled)
-            np.dot(K[:k], step, out=K[filled:filled + k])
+            np.dot(K[:k], step, out=K[filled : filled + k])
             filled += k
             if filled <= p:
                 step = step @ step
         K /= np.cumprod(np.concatenate([[1.0], np.arange(1.0, p + 1)]))[:, None]
-        inner = (K.T @ (frac[None, :] ** np.arange(p + 1.0)[:, None]))
+        inner = K.T @ (frac[None, :] ** np.arange(p + 1.0)[:, None])
     else:
         inner = np.einsum("kij,j->ik", sla.expm(A[None] * (width * frac)[:, None, None]), S[:, i])
-    return (np.column_stack([S[:, :i + 1], inner, S[:, i + 1:]]),
-            np.concatenate([ts[:i + 1], ts[i] + width * frac, ts[i + 1:]]))
+    return (
+        np.column_stack([S[:, : i + 1], inner, S[:, i + 1 :]]),
+        np.concatenate([ts[: i + 1], ts[i] + width * frac, ts[i + 1 :]]),
+    )
 
 
 def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Array, Array]:
@@ -226,8 +236,9 @@ def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Ar
     """
     dt = np.diff(ts)
     Yd = CA @ S
-    rows, cols, u = plateau_candidates(np.ascontiguousarray(Yd), np.ascontiguousarray((CA @ A) @ S),
-                                       np.ascontiguousarray(dt, dtype=float), 0.01)
+    rows, cols, u = plateau_candidates(
+        np.ascontiguousarray(Yd), np.ascontiguousarray((CA @ A) @ S), np.ascontiguousarray(dt, dtype=float), 0.01
+    )
     if rows.size == 0:
         return S, ts, Yd
     cut: list[tuple[int, float, Array]] = []
@@ -243,8 +254,14 @@ def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Ar
     return np.insert(S, at, Z, axis=1), np.insert(ts, at, [t for _, t, _ in cut]), np.insert(Yd, at, CA @ Z, axis=1)
 
 
-def extrema_of(names: tuple[str, ...], pieces: Sequence[Interval], maps: Sequence[Array], blocks: Sequence[Array],
-               times: Sequence[Array], rho: Sequence[float]) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+def extrema_of(
+    names: tuple[str, ...],
+    pieces: Sequence[Interval],
+    maps: Sequence[Array],
+    blocks: Sequence[Array],
+    times: Sequence[Array],
+    rho: Sequence[float],
+) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact extrema of ``maps[i] @ z(t)`` over every piece, from states ``blocks[i]`` on a search grid.
 
     The grid must hold at most one stationary point per interval and satisfy ``rho * width <= TAYLOR_RADIUS``
@@ -275,8 +292,9 @@ def extrema_of(names: tuple[str, ...], pieces: Sequence[Interval], maps: Sequenc
             pick = falling if sgn > 0 else ~falling
             rows, cols = rows_all[pick], cols_all[pick]
             gl, gr = sgn * Yd[rows, cols], sgn * Yd[rows, cols + 1]
-            bound = np.maximum(
-                sgn * Y[rows, cols], sgn * Y[rows, cols + 1]) + dt[cols] * np.maximum(np.abs(gl), np.abs(gr))
+            bound = np.maximum(sgn * Y[rows, cols], sgn * Y[rows, cols + 1]) + dt[cols] * np.maximum(
+                np.abs(gl), np.abs(gr)
+            )
             found.append((pi, sgn, rows, cols, bound, C, S, ts, dt))
     for pi, sgn, rows, cols, bound, C, S, ts, dt in found:
         bv, bt = best[sgn]

@@ -91,16 +91,19 @@ class ElasticPlastic:
                 raise ValueError(f"element {nm!r}: curve forces must be >= 0 (no tension)")
             slopes = np.diff(pts[:, 1]) / np.diff(pts[:, 0])
             if pts[0, 1] > 0 and not math.isinf(float(self.unloading_stiffness)):
-                raise ValueError(f"element {nm!r}: a curve that starts at a force > 0 (rigid onset) needs rigid "
-                                 "unloading (unloading_stiffness = inf)")
+                raise ValueError(
+                    f"element {nm!r}: a curve that starts at a force > 0 (rigid onset) needs rigid "
+                    "unloading (unloading_stiffness = inf)"
+                )
             if slopes[-1] < 0:
                 raise ValueError(f"element {nm!r}: the last curve segment must not soften (it extends forever)")
             d, f, s = pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), slopes.tolist()
             object.__setattr__(self, "curve", tuple((float(a), float(b)) for a, b in pts))
         ku = float(self.unloading_stiffness)
         if math.isnan(ku) or ku < max(s) or ku <= 0:
-            raise ValueError(f"element {nm!r}: unloading_stiffness must be >= every loading slope "
-                             f"({max(s):g} N/m), got {ku!r}")
+            raise ValueError(
+                f"element {nm!r}: unloading_stiffness must be >= every loading slope ({max(s):g} N/m), got {ku!r}"
+            )
         object.__setattr__(self, "unloading_stiffness", ku)
         object.__setattr__(self, "points", tuple(d))
         object.__setattr__(self, "forces", tuple(f))

@@ -151,8 +151,9 @@ def van_loan(A: Array, Q: Array, tau: float) -> Array:
     return W[0] if Q.ndim == 2 else W
 
 
-def simulate_linear(model: LinearModel, end_time: float, output_interval: float, *,
-                    max_samples: int = 10_000_000) -> SimulationResult:
+def simulate_linear(
+    model: LinearModel, end_time: float, output_interval: float, *, max_samples: int = 10_000_000
+) -> SimulationResult:
     """Exact response of a linear model on the grid ``0, h, ..., end_time`` (see :func:`solver.simulate`)."""
     h = float(output_interval)
     n_samples = grid_size(end_time, h)
@@ -177,11 +178,16 @@ def simulate_linear(model: LinearModel, end_time: float, output_interval: float,
     acc, U = acc_t.T, u_t.T
     kin_x, kin_v = zt[:, :n].T, zt[:, n:].T
     return SimulationResult(
-        model=model, t=np.arange(n_samples, dtype=float) * h,
-        displacement=kin_x, velocity=kin_v, acceleration=acc, applied_force=U,
+        model=model,
+        t=np.arange(n_samples, dtype=float) * h,
+        displacement=kin_x,
+        velocity=kin_v,
+        acceleration=acc,
+        applied_force=U,
         status=0 if ok else -1,
         message="exact solution" if ok else "response is not finite",
-        pieces=pieces, analysis=ANALYSIS,
+        pieces=pieces,
+        analysis=ANALYSIS,
     )
 
 
@@ -191,11 +197,11 @@ def _output_map(model: LinearModel, A_aug: Array) -> Array:
     Na = A_aug.shape[0]
     C = np.zeros((3 * n + 2 * m, Na))
     C[:n, :n] = np.eye(n)
-    C[n:2 * n, n:2 * n] = np.eye(n)
-    C[2 * n:3 * n] = A_aug[n:2 * n]
-    C[3 * n:3 * n + m, :n] = model.D
-    C[3 * n + m:, :n] = model.stiffnesses[:, None] * model.D
-    C[3 * n + m:, n:2 * n] = model.dampings[:, None] * model.D
+    C[n : 2 * n, n : 2 * n] = np.eye(n)
+    C[2 * n : 3 * n] = A_aug[n : 2 * n]
+    C[3 * n : 3 * n + m, :n] = model.D
+    C[3 * n + m :, :n] = model.stiffnesses[:, None] * model.D
+    C[3 * n + m :, n : 2 * n] = model.dampings[:, None] * model.D
     return C
 
 
@@ -209,7 +215,7 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
     r = max(1, math.ceil(w * h / (math.pi / 4)), math.ceil(max(rho) * h / TAYLOR_RADIUS))
     r = min(r, max(1, MAX_SEARCH_SAMPLES // max(1, res.t.size)))
     if r == 1:
-        times = [res.t[pc.first:pc.first + pc.count] for pc in res.pieces]
+        times = [res.t[pc.first : pc.first + pc.count] for pc in res.pieces]
         return res.pieces, res.blocks, times, rho
     hs = h / r
     n_fine = grid_size(res.t[-1], hs)
@@ -223,8 +229,7 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
 def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact maxima and minima of every channel (suprema/infima, one-sided limits at jumps included)."""
     pieces, blocks, times, rho = _search_blocks(res)
-    return extrema_of(res.channel_names, pieces, [_output_map(res.model, pc.A) for pc in pieces],
-                      blocks, times, rho)
+    return extrema_of(res.channel_names, pieces, [_output_map(res.model, pc.A) for pc in pieces], blocks, times, rho)
 
 
 def _peaks(res: SimulationResult) -> Peaks:
@@ -235,7 +240,8 @@ def _peaks(res: SimulationResult) -> Peaks:
     absorbed = {e: float(np.max(en.elastic[e] + en.dissipated[e])) for e in res.element_names}
     hi, lo = _extrema(res)
     return Peaks(
-        max=hi, min=lo,
+        max=hi,
+        min=lo,
         settling_time={b: settling_time(res.t, res.displacement[i]) for i, b in enumerate(res.body_names)},
         absorbed_energy=absorbed,
         dissipated_energy={e: float(en.dissipated[e][-1]) for e in res.element_names},
@@ -263,13 +269,13 @@ def _energy(res: SimulationResult) -> EnergyHistory:
         Q = np.zeros((n_el + n_ld, Na, Na))
         for j in range(n_el):
             g = np.zeros(Na)
-            g[n:2 * n] = model.D[j]
+            g[n : 2 * n] = model.D[j]
             Q[j] = c[j] * np.outer(g, g)
         for j, ld in enumerate(model.loads):
             ev = np.zeros(Na)
             ev[n + body_index[ld.body]] = 1.0
             eu = np.zeros(Na)
-            eu[2 * n:] = pc.G[j]
+            eu[2 * n :] = pc.G[j]
             Q[n_el + j] = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
         cache: dict[float, Array] = {}
 
@@ -288,7 +294,7 @@ def _energy(res: SimulationResult) -> EnergyHistory:
         s0 = pc.first * h - pc.start
         head = quad(pc.z_start, W(s0)) if s0 > 1e-15 else np.zeros(len(Q))
         base = carry + head
-        seg = acc[:, pc.first:pc.first + pc.count]
+        seg = acc[:, pc.first : pc.first + pc.count]
         seg[:, 0] = base
         if pc.count > 1:
             Zl = Z[:, :-1]
@@ -298,8 +304,7 @@ def _energy(res: SimulationResult) -> EnergyHistory:
         carry = seg[:, -1] + (quad(Z[:, -1], W(tail)) if tail > 1e-15 else 0.0)
     dissipated = {e: acc[j] for j, e in enumerate(model.element_names)}
     work = acc[n_el:].sum(axis=0) if n_ld else np.zeros(res.t.size)
-    return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated,
-                         external_work=work, initial=initial)
+    return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated, external_work=work, initial=initial)
 
 
 ANALYSIS = Analysis(peaks=_peaks, energy=_energy)

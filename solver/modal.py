@@ -75,6 +75,11 @@ def modal_analysis(model: LinearModel) -> ModalResult:
     with np.errstate(divide="ignore", invalid="ignore"):
         pz = np.where(mag > 0, -poles.real / mag, 0.0)
     return ModalResult(
-        frequencies_hz=w / (2 * np.pi), damping_ratios=zeta, mode_shapes=phi, poles=poles,
-        pole_frequencies_hz=mag / (2 * np.pi), pole_damping_ratios=pz, body_names=model.body_names,
+        frequencies_hz=w / (2 * np.pi),
+        damping_ratios=zeta,
+        mode_shapes=phi,
+        poles=poles,
+        pole_frequencies_hz=mag / (2 * np.pi),
+        pole_damping_ratios=pz,
+        body_names=model.body_names,
     )

@@ -260,8 +260,11 @@ class LinearModel(Network):
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(Bz))):
             raise ValueError("stiffness/mass or damping/mass ratios overflow; check the magnitudes")
         object.__setattr__(self, "A_state", A)
-        object.__setattr__(self, "z0_state", np.array([b.initial_displacement for b in bodies]
-                                                       + [b.initial_velocity for b in bodies], dtype=float))
+        object.__setattr__(
+            self,
+            "z0_state",
+            np.array([b.initial_displacement for b in bodies] + [b.initial_velocity for b in bodies], dtype=float),
+        )
         object.__setattr__(self, "B_state", Bz)
 
     @property

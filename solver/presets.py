@@ -9,10 +9,22 @@ from .pulses import HalfSine, Pulse
 
 #: Table 1 of the paper: masses [kg], stiffnesses [N/m], dampings [N s/m].
 PAPER_PARAMETERS: dict[str, float] = {
-    "M1": 2.0, "M2L": 0.3, "M2R": 0.3, "M3": 250.0,
-    "k1L": 50_000.0, "k1R": 50_000.0, "B1L": 300.0, "B1R": 300.0,
-    "k2L": 40_000.0, "k2R": 40_000.0, "B2L": 250.0, "B2R": 250.0,
-    "k3L": 100_000.0, "k3R": 100_000.0, "B3L": 5_000.0, "B3R": 5_000.0,
+    "M1": 2.0,
+    "M2L": 0.3,
+    "M2R": 0.3,
+    "M3": 250.0,
+    "k1L": 50_000.0,
+    "k1R": 50_000.0,
+    "B1L": 300.0,
+    "B1R": 300.0,
+    "k2L": 40_000.0,
+    "k2R": 40_000.0,
+    "B2L": 250.0,
+    "B2R": 250.0,
+    "k3L": 100_000.0,
+    "k3R": 100_000.0,
+    "B3L": 5_000.0,
+    "B3R": 5_000.0,
 }
 #: The paper's pulse: 72 kN half-sine over 0.2 s on the bumper beam.
 PAPER_PEAK_FORCE = 72_000.0
@@ -28,7 +40,10 @@ PAPER_ELEMENTS: dict[str, tuple[str, str, str, str]] = {
     "chassis_ground_right": ("chassis", GROUND, "k3R", "B3R"),
 }
 PAPER_BODIES: dict[str, str] = {
-    "bumper_beam": "M1", "crash_box_left": "M2L", "crash_box_right": "M2R", "chassis": "M3",
+    "bumper_beam": "M1",
+    "crash_box_left": "M2L",
+    "crash_box_right": "M2R",
+    "chassis": "M3",
 }
 
 
@@ -108,7 +123,8 @@ def camry_sdof(speed: float | None = None) -> NonlinearModel:
     return NonlinearModel(
         [Body("vehicle", p["mass"], 0.0, -v)],
         [ElasticPlastic("front_structure", BARRIER, "vehicle", stiffness=k, unloading_stiffness=ku)],
-        reference_body="vehicle")
+        reference_body="vehicle",
+    )
 
 
 #: ``barrier-four-mass`` masses [kg]: a mid-size car's chassis and cabin, a steel bumper beam, two crash boxes.
@@ -136,9 +152,27 @@ def barrier_four_mass(speed: float = 15.6) -> NonlinearModel:
     bodies = [Body(name, m, 0.0, -float(speed)) for name, m in BARRIER_MASSES.items()]
     elements: list[Element | ElasticPlastic | Contact] = [
         Contact("barrier_bumper", BARRIER, "bumper_beam", *BUMPER_CONTACT),
-        *(ElasticPlastic(f"beam_box_{s}", "bumper_beam", f"crash_box_{s}", curve=CRASH_BOX_CURVE,
-                         unloading_stiffness=BARRIER_UNLOADING, damping=STRUCTURE_DAMPING) for s in ("left", "right")),
-        *(ElasticPlastic(f"box_chassis_{s}", f"crash_box_{s}", "chassis", curve=RAIL_CURVE,
-                         unloading_stiffness=BARRIER_UNLOADING, damping=STRUCTURE_DAMPING) for s in ("left", "right")),
+        *(
+            ElasticPlastic(
+                f"beam_box_{s}",
+                "bumper_beam",
+                f"crash_box_{s}",
+                curve=CRASH_BOX_CURVE,
+                unloading_stiffness=BARRIER_UNLOADING,
+                damping=STRUCTURE_DAMPING,
+            )
+            for s in ("left", "right")
+        ),
+        *(
+            ElasticPlastic(
+                f"box_chassis_{s}",
+                f"crash_box_{s}",
+                "chassis",
+                curve=RAIL_CURVE,
+                unloading_stiffness=BARRIER_UNLOADING,
+                damping=STRUCTURE_DAMPING,
+            )
+            for s in ("left", "right")
+        ),
     ]
     return NonlinearModel(bodies, elements, reference_body="chassis")

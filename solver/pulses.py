@@ -178,12 +178,22 @@ class Shaped(Pulse):
                 else:
                     w = np.array(np.broadcast_to(tm.w, (S, 1))[:, 0], dtype=float)
                     nu += [1j * w, -1j * w]
-                    g += [np.broadcast_to(0.5 * (tm.b - 1j * tm.a), (S, L)),
-                          np.broadcast_to(0.5 * (tm.b + 1j * tm.a), (S, L))]
+                    g += [
+                        np.broadcast_to(0.5 * (tm.b - 1j * tm.a), (S, L)),
+                        np.broadcast_to(0.5 * (tm.b + 1j * tm.a), (S, L)),
+                    ]
             start = np.array(np.broadcast_to(seg.start, (S, 1))[:, 0], dtype=float)
             length = np.array(np.broadcast_to(seg.end - seg.start, (S, 1))[:, 0], dtype=float)
-            out.append(ModalPiece(start, length, np.stack(nu, axis=1) if nu else np.zeros((S, 0), complex),
-                                  np.stack(g, axis=2) if g else np.zeros((S, L, 0), complex), p0, p1))
+            out.append(
+                ModalPiece(
+                    start,
+                    length,
+                    np.stack(nu, axis=1) if nu else np.zeros((S, 0), complex),
+                    np.stack(g, axis=2) if g else np.zeros((S, L, 0), complex),
+                    p0,
+                    p1,
+                )
+            )
         return out
 
     def to_dict(self) -> dict[str, object]:
@@ -299,13 +309,17 @@ class Tabulated(Pulse):
 
 #: The shaped pulses by kind; each has a batch (modal) form.
 SHAPES: dict[str, type[Shaped]] = {
-    "half_sine": HalfSine, "haversine": Haversine, "triangular": Triangular, "rectangular": Rectangular,
+    "half_sine": HalfSine,
+    "haversine": Haversine,
+    "triangular": Triangular,
+    "rectangular": Rectangular,
 }
 PULSE_KINDS = ("half_sine", "haversine", "triangular", "rectangular", "tabulated")
 
 
-def make_pulse(kind: str, *, peak_force: float = 0.0, duration: float = 0.0,
-               samples: Sequence[Sequence[float]] | None = None) -> Pulse:
+def make_pulse(
+    kind: str, *, peak_force: float = 0.0, duration: float = 0.0, samples: Sequence[Sequence[float]] | None = None
+) -> Pulse:
     """Build a pulse by its kind name (one of ``PULSE_KINDS``)."""
     if kind == "tabulated":
         if samples is None:

@@ -90,19 +90,29 @@ class EnergyHistory:
     @property
     def dissipated_total(self) -> Array:
         """Energy dissipated by all dampers [J]."""
-        return (np.sum(list(self.dissipated.values()), axis=0) if self.dissipated
-                else np.zeros_like(self.kinetic))
+        return np.sum(list(self.dissipated.values()), axis=0) if self.dissipated else np.zeros_like(self.kinetic)
 
     @property
     def residual(self) -> Array:
         """The balance's residual [J], ideally zero."""
-        return (self.kinetic + self.elastic_total + self.dissipated_total + self.plastic_total
-                - self.initial - self.external_work)
+        return (
+            self.kinetic
+            + self.elastic_total
+            + self.dissipated_total
+            + self.plastic_total
+            - self.initial
+            - self.external_work
+        )
 
     def as_channels(self) -> dict[str, Array]:
         """The terms as channels: totals, then per element (``elastic.<element>``...)."""
-        out = {"kinetic": self.kinetic, "elastic": self.elastic_total, "dissipated": self.dissipated_total,
-               "external_work": self.external_work, "residual": self.residual}
+        out = {
+            "kinetic": self.kinetic,
+            "elastic": self.elastic_total,
+            "dissipated": self.dissipated_total,
+            "external_work": self.external_work,
+            "residual": self.residual,
+        }
         out.update({f"elastic.{k}": v for k, v in self.elastic.items()})
         out.update({f"dissipated.{k}": v for k, v in self.dissipated.items()})
         if self.plastic:

@@ -68,8 +68,10 @@ def butterworth_lowpass(corner_hz: float, dt: float, name: str) -> tuple[Array, 
     """J211-1 Appendix C two-pole Butterworth with the (pre-warped) corner ``corner_hz``, as scipy ``(b, a)``."""
     half = math.pi * corner_hz * dt  # omega_d * dt / 2
     if half >= math.pi / 2:
-        raise ValueError(f"{name}: the corner frequency {corner_hz:g} Hz is not below the Nyquist frequency "
-                         f"{0.5 / dt:g} Hz of dt = {dt:g} s; use a smaller dt or a lower cfc")
+        raise ValueError(
+            f"{name}: the corner frequency {corner_hz:g} Hz is not below the Nyquist frequency "
+            f"{0.5 / dt:g} Hz of dt = {dt:g} s; use a smaller dt or a lower cfc"
+        )
     wa = math.tan(half)
     s2 = math.sqrt(2.0)
     den = 1.0 + s2 * wa + wa * wa
@@ -142,8 +144,9 @@ def forward_backward(x: Array, b: Array, a: Array, dt: float, padding: str, pad_
     return np.asarray(signal.filtfilt(b, a, x, padtype=padding, padlen=padlen), dtype=float)
 
 
-def cfc_filter(x: ArrayLike, dt: float, cfc: float, *, constants: str = "j211", padding: Padding = "odd",
-               pad_time: float = 0.01) -> Array:
+def cfc_filter(
+    x: ArrayLike, dt: float, cfc: float, *, constants: str = "j211", padding: Padding = "odd", pad_time: float = 0.01
+) -> Array:
     """Phaseless SAE J211-1 / ISO 6487 CFC filter: the two-pole Butterworth run forward, then backward.
 
     The two passes make a four-pole filter with zero phase. Its gain is ``|H(f)|^2`` of one pass,

@@ -90,11 +90,20 @@ def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) ->
 
 
 # the public API: one keyword-only argument per varied quantity
-def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffness: ArrayLike | None = None,
-                damping: ArrayLike | None = None, initial_displacement: ArrayLike | None = None,
-                initial_velocity: ArrayLike | None = None, peak_force: ArrayLike | None = None,
-                duration: ArrayLike | None = None, end_time: float = 2.0,
-                channels: Sequence[str] | None = None, extrema: Sequence[str] | None = None) -> BatchPeaks:
+def batch_peaks(
+    model: LinearModel,
+    *,
+    masses: ArrayLike | None = None,
+    stiffness: ArrayLike | None = None,
+    damping: ArrayLike | None = None,
+    initial_displacement: ArrayLike | None = None,
+    initial_velocity: ArrayLike | None = None,
+    peak_force: ArrayLike | None = None,
+    duration: ArrayLike | None = None,
+    end_time: float = 2.0,
+    channels: Sequence[str] | None = None,
+    extrema: Sequence[str] | None = None,
+) -> BatchPeaks:
     """Exact body peaks of many variants of ``model`` in one vectorised evaluation.
 
     Every argument is an array with one row per scenario (or one row shared by all);
@@ -157,8 +166,10 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     }
     rows = [_as_2d(k, v, d, None).shape[0] for k, (v, d) in args.items() if v is not None]
     S = max(rows, default=1)
-    P = {k: np.ascontiguousarray(np.broadcast_to(_as_2d(k, v, d, S), (S, d.size)), dtype=float)
-         for k, (v, d) in args.items()}
+    P = {
+        k: np.ascontiguousarray(np.broadcast_to(_as_2d(k, v, d, S), (S, d.size)), dtype=float)
+        for k, (v, d) in args.items()
+    }
     end_time = float(end_time)
     if not math.isfinite(end_time) or end_time <= 0:
         raise ValueError("end_time must be finite and > 0")
@@ -189,7 +200,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     chunk = 512
     layout = row_layout(pick, len(model.bodies))
     for c0 in range(0, S, chunk):
-        sel = idx[c0:c0 + chunk]
+        sel = idx[c0 : c0 + chunk]
         res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, layout, want)
         for k in out:
             out[k][sel] = res[k]
@@ -206,8 +217,9 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     for k in ("min", "t_min"):
         out[k][:, ~want[:, 1]] = np.nan
     method = np.where(bad, "exact-expm", "modal")
-    return BatchPeaks(channels=names, max=out["max"], t_max=out["t_max"], min=out["min"], t_min=out["t_min"],
-                      method=method)
+    return BatchPeaks(
+        channels=names, max=out["max"], t_max=out["t_max"], min=out["min"], t_min=out["t_min"], method=method
+    )
 
 
 _SPACING = math.pi / 3  # radians of the fastest live |lambda| per search step
@@ -220,12 +232,24 @@ _NO_POINTS = np.empty(0)  # a free piece has none
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
-def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: RowLayout,
-                 want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
-    """Peaks of one chunk of scenarios by modal sums; returns them and the scenarios that must fall back."""
+@dataclass
+class _Modes:
+    """The modal decomposition of a chunk of scenarios: eigenvalues and vectors, the inverse, the modal load and
+    state coefficients, the spectral scale, and the scenarios that must fall back."""
+
+    lam: CArray  # (S, N)
+    V: CArray  # (S, N, N)
+    Vinv: CArray  # (S, N, N)
+    beta: CArray  # (S, N, L) modal load coefficients
+    q: CArray  # (S, N) modal state at the start of the current piece
+    scale: Array  # (S,) max |lambda| + 1
+    bad: NDArray[np.bool_]  # (S,)
+
+
+def _decompose(model: LinearModel, P: dict[str, Array]) -> _Modes:
+    """Eigenvalues by compiled balancing, Hessenberg reduction and QR; the vectors from the second-order form."""
     n = len(model.bodies)
     mass, k, c = P["masses"], P["stiffness"], P["damping"]
-    T, F = P["duration"][:, 0], P["peak_force"]
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
@@ -237,7 +261,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, :n] = -minv[:, :, None] * Km
     A[:, n:, n:] = -minv[:, :, None] * Cm
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    # eigenvalues by compiled balancing, Hessenberg reduction and QR; the vectors from the second-order form
     bad = np.zeros(S, bool)
     lam = np.empty((S, N), complex)
     eigenvalues(A, lam, bad)
@@ -247,42 +270,63 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     spectrum_check(lam, scale, bad)
     Vinv = np.empty((S, N, N), complex)
     modal_inverse(lam, V, Vinv, bad)
-    L = Bn.shape[2]
-    beta = np.empty((S, N, L), complex)
+    beta = np.empty((S, N, Bn.shape[2]), complex)
     q = np.empty((S, N), complex)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     modal_start(Vinv, np.ascontiguousarray(Bn), z0, _COND_LIMIT, beta, q, bad)
+    return _Modes(lam, V, Vinv, beta, q, scale, bad)
+
+
+def _search_piece(
+    md: _Modes, pc: ModalPiece, advance: bool, rows: RowLayout, want: NDArray[np.bool_], bv: Array, bt: Array
+) -> None:
+    """Raise the running extrema ``bv``, ``bt`` with one piece of every scenario (``advance``: then move the
+    modal state to the piece's end)."""
+    S, N = md.lam.shape
+    R = pc.nu.shape[1]
+    poly = bool(np.any(pc.p0) or np.any(pc.p1))
+    J = rows.base.size
+    mu, coef = np.empty((S, N + R), complex), np.empty((S, J, N + R), complex)
+    cst, lin = np.empty((S, J)), np.empty((S, J))
+    length = np.ascontiguousarray(pc.length, dtype=float)
+    modal_piece(md.lam, md.V, md.Vinv, md.beta, md.q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g),
+                pc.p0, pc.p1, length, md.scale, poly, advance, rows.base, rows.power, rows.cst_at, rows.lin_at,
+                mu, coef, cst, lin, md.bad)  # fmt: skip
+    # the first step's octave and uniform points are for a piece that starts at rest and for the
+    # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
+    # first step is like any later one
+    free = R == 0 and not poly
+    search(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, np.ascontiguousarray(pc.start, dtype=float), length,
+           want, free, _NO_POINTS if free else _OCTAVE_POINTS, 1 if free else _START - 1, rows.grid, _HORIZON,
+           _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, md.bad)  # fmt: skip
+
+
+def _modal_peaks(
+    model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: RowLayout, want: NDArray[np.bool_]
+) -> tuple[dict[str, Array], NDArray[np.bool_]]:
+    """Peaks of one chunk of scenarios by modal sums; returns them and the scenarios that must fall back."""
+    md = _decompose(model, P)
+    S = md.lam.shape[0]
     nch = rows.vrow.size
     bv = np.full((2, S, nch), -np.inf)  # sign times the best value: maximum, then minimum
     bt = np.zeros((2, S, nch))
-    pieces = _pulse_pieces(kind, F, T, end_time)
+    pieces = _pulse_pieces(kind, P["peak_force"], P["duration"][:, 0], end_time)
     for ip, pc in enumerate(pieces):
-        R = pc.nu.shape[1]
-        poly = bool(np.any(pc.p0) or np.any(pc.p1))
-        mu = np.empty((S, N + R), complex)
-        coef = np.empty((S, rows.base.size, N + R), complex)
-        cst = np.empty((S, rows.base.size))
-        lin = np.empty((S, rows.base.size))
-        modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
-                    np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, rows.base,
-                    rows.power, rows.cst_at, rows.lin_at, mu, coef, cst, lin, bad)
-        # the first step's octave and uniform points are for a piece that starts at rest and for the
-        # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
-        # first step is like any later one
-        free = R == 0 and not poly
-        search(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, np.ascontiguousarray(pc.start, dtype=float),
-               np.ascontiguousarray(pc.length, dtype=float), want, free, _NO_POINTS if free else _OCTAVE_POINTS,
-               1 if free else _START - 1, rows.grid, _HORIZON, _SPACING, _COARSER, float(_SPLIT),
-               float(_MAX_SEARCH), bv, bt, bad)
-    return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
+        _search_piece(md, pc, ip < len(pieces) - 1, rows, want, bv, bt)
+    return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, md.bad
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
     """Scenario ``s`` of the parameter arrays ``P`` as a model of its own."""
-    bodies = [Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
-              for i, b in enumerate(model.bodies)]
-    elements = [replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j])
-                for j, e in enumerate(model.elements)]
-    loads = [Load(ld.body, make_pulse(kind, peak_force=float(P["peak_force"][s, j]), duration=float(P["duration"][s, 0])))
-             for j, ld in enumerate(model.loads)]
+    bodies = [
+        Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
+        for i, b in enumerate(model.bodies)
+    ]
+    elements = [
+        replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j]) for j, e in enumerate(model.elements)
+    ]
+    loads = [
+        Load(ld.body, make_pulse(kind, peak_force=float(P["peak_force"][s, j]), duration=float(P["duration"][s, 0])))
+        for j, ld in enumerate(model.loads)
+    ]
     return LinearModel(bodies, elements, loads)

@@ -11,8 +11,14 @@ from numba import njit, types
 from ..extrema import cubic_turn
 from .scalar import cexp, rexp
 
-@njit(types.float64(types.float64[:, ::1], types.float64[:, ::1], types.int64, types.int64),
-      cache=True, nogil=True, error_model="numpy", inline="always")
+
+@njit(
+    types.float64(types.float64[:, ::1], types.float64[:, ::1], types.int64, types.int64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
 def row_value(C, ET, r, i):  # pragma: no cover - compiled
     """Row ``r`` of the grid product at sample ``i``, for a row left out of it."""
     acc = 0.0
@@ -21,19 +27,41 @@ def row_value(C, ET, r, i):  # pragma: no cover - compiled
     return acc
 
 
-@njit(types.complex128(types.float64[:, ::1], types.int64[::1], types.int64, types.int64),
-      cache=True, nogil=True, error_model="numpy",
-      inline="always")
+@njit(
+    types.complex128(types.float64[:, ::1], types.int64[::1], types.int64, types.int64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
 def exp_sample(ET, im, k, i):  # pragma: no cover - compiled
     """``e_k`` at grid sample ``i``."""
     return complex(ET[i, k], ET[i, im[k]] if im[k] >= 0 else 0.0)
 
 
 # numba kernel inlined into search: a bracket's numbers as scalars, written into the flat bracket arrays
-@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
-                  types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
-                  types.float64, types.float64), cache=True, nogil=True, error_model="numpy",
-      inline="always")
+@njit(
+    types.int64(
+        types.int64[:, ::1],
+        types.float64[:, ::1],
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
 def add_bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pragma: no cover - compiled
     """Append a bracket; returns the new count."""
     br_i[nb, 0], br_i[nb, 1], br_i[nb, 2] = i, c, g
@@ -42,8 +70,13 @@ def add_bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pra
     return nb + 1
 
 
-@njit(types.void(types.float64[::1], types.float64[::1], types.uint8[::1], types.int64), cache=True, nogil=True,
-      error_model="numpy", inline="always")
+@njit(
+    types.void(types.float64[::1], types.float64[::1], types.uint8[::1], types.int64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
 def mark_steps(y, yp, flags, M):  # pragma: no cover - compiled
     """``flags[i]``, 0 < i < M, for the step from sample i - 1 to i: bit 0 if y changes sign (``y <= 0``),
     bit 1 if it does not but its slope ``yp`` points towards zero at i - 1 and away from it at i (y may
@@ -57,13 +90,39 @@ def mark_steps(y, yp, flags, M):  # pragma: no cover - compiled
 
 
 # numba kernel inlined into search: it reads search's arrays and scalars flat
-@njit(types.int64(types.int64[:, ::1], types.float64[:, ::1], types.int64, types.int64, types.int64, types.int64,
-                  types.int64, types.complex128[::1], types.complex128[:, ::1], types.float64[:, ::1],
-                  types.int64[::1], types.int64, types.float64[::1], types.float64[::1], types.float64[::1],
-                  types.float64[::1], types.float64, types.float64, types.float64, types.float64, types.float64,
-                  types.boolean[:, ::1]), cache=True, nogil=True, error_model="numpy", inline="always")
-def dip_brackets(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, vl, d0, d1, envd,
-         want):  # pragma: no cover - compiled
+@njit(
+    types.int64(
+        types.int64[:, ::1],
+        types.float64[:, ::1],
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.int64,
+        types.complex128[::1],
+        types.complex128[:, ::1],
+        types.float64[:, ::1],
+        types.int64[::1],
+        types.int64,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.boolean[:, ::1],
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+    inline="always",
+)
+def dip_brackets(
+    br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, vl, d0, d1, envd, want
+):  # pragma: no cover - compiled
     """Brackets of a derivative that dips across zero and back inside step (i, i + 1); returns the new count.
 
     The step's samples have the same sign and its slope points towards zero at i and away from it at
@@ -107,12 +166,33 @@ def dip_brackets(br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, y
 
 
 # numba kernel: a bracket's data as scalars and flat arrays, one Newton-Halley loop with its bisection fallback
-@njit(types.float64(types.int64, types.complex128[::1], types.int64[::1], types.complex128[::1],
-                    types.complex128[::1], types.complex128[::1], types.float64, types.float64, types.float64,
-                    types.float64, types.float64, types.float64, types.float64, types.float64, types.float64,
-                    types.float64, types.float64[::1]),
-      cache=True, nogil=True, error_model="numpy")
-def bracket_newton(K, mu, im, cd, cv, ek, sgn, width, tw, gl, gr, hl, hr, tl, d0, d1, vals):  # pragma: no cover - compiled
+@njit(
+    types.float64(
+        types.int64,
+        types.complex128[::1],
+        types.int64[::1],
+        types.complex128[::1],
+        types.complex128[::1],
+        types.complex128[::1],
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64[::1],
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
+def bracket_newton(
+    K, mu, im, cd, cv, ek, sgn, width, tw, gl, gr, hl, hr, tl, d0, d1, vals
+):  # pragma: no cover - compiled
     """Safeguarded Newton on a bracket's derivative; ``vals`` gets (local time, value).
 
     ``cd`` and ``cv`` are the derivative's and the value's coefficients at the bracket's start, so that
@@ -211,4 +291,3 @@ def bracket_newton(K, mu, im, cd, cv, ek, sgn, width, tw, gl, gr, hl, hr, tl, d0
     vals[0] = tau
     vals[1] = v
     return tau
-

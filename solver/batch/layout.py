@@ -41,7 +41,12 @@ def row_layout(pick: NDArray[np.int_], n: int) -> RowLayout:
     order, body = fun // n, fun % n
     zero = 2 * N
     return RowLayout(
-        grid=int(grid.size), vrow=at[pick], drow=at[pick + n], srow=at[pick + 2 * n],
-        base=np.where(order == 0, body, n + body).astype(np.int64), power=np.maximum(order - 1, 0).astype(np.int64),
+        grid=int(grid.size),
+        vrow=at[pick],
+        drow=at[pick + n],
+        srow=at[pick + 2 * n],
+        base=np.where(order == 0, body, n + body).astype(np.int64),
+        power=np.maximum(order - 1, 0).astype(np.int64),
         cst_at=np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero).astype(np.int64),
-        lin_at=np.select([order == 0, order == 1], [N + body, N + n + body], zero).astype(np.int64))
+        lin_at=np.select([order == 0, order == 1], [N + body, N + n + body], zero).astype(np.int64),
+    )

@@ -14,6 +14,7 @@ from .scalar import cabs
 
 _SHORT_RAMP = 1e-2  # |lambda| times a ramp piece's length below which modal sums cancel (see modal_piece)
 
+
 @njit(types.void(C2, F1, B1), cache=True, nogil=True, error_model="numpy")
 def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
     """Flag spectra with a zero or a repeated eigenvalue (a Jordan block modal sums cannot represent).
@@ -96,7 +97,7 @@ def modal_vectors(lam, mass, K, C, V):  # pragma: no cover - compiled
             nrm = 0.0
             for k in range(n):
                 nrm += x[k].real ** 2 + x[k].imag ** 2
-            nrm = 1.0 / math.sqrt(nrm * (1.0 + la.real ** 2 + la.imag ** 2))
+            nrm = 1.0 / math.sqrt(nrm * (1.0 + la.real**2 + la.imag**2))
             for k in range(n):
                 ph = x[k] * nrm
                 V[s, pc[k], i] = ph
@@ -222,11 +223,59 @@ def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - c
 
 
 # numba kernel: every scenario's arrays flat (one call per piece for a whole chunk), its outputs preallocated
-@njit(types.void(C2, C3, C3, C3, C2, C2, C3, F2, F2, F1, F1, types.boolean, types.boolean,
-                 types.int64[::1], types.int64[::1], types.int64[::1], types.int64[::1], C2, C3, F2, F2, B1),
-      cache=True, nogil=True, error_model="numpy")
-def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advance, base, power, cst_at, lin_at,
-                mu, coef, cst, lin, bad):  # pragma: no cover - compiled
+@njit(
+    types.void(
+        C2,
+        C3,
+        C3,
+        C3,
+        C2,
+        C2,
+        C3,
+        F2,
+        F2,
+        F1,
+        F1,
+        types.boolean,
+        types.boolean,
+        types.int64[::1],
+        types.int64[::1],
+        types.int64[::1],
+        types.int64[::1],
+        C2,
+        C3,
+        F2,
+        F2,
+        B1,
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
+def modal_piece(
+    lam,
+    V,
+    Vinv,
+    beta,
+    q,
+    nu,
+    g,
+    p0,
+    p1,
+    length,
+    scale,
+    poly,
+    advance,
+    base,
+    power,
+    cst_at,
+    lin_at,
+    mu,
+    coef,
+    cst,
+    lin,
+    bad,
+):  # pragma: no cover - compiled
     """One load piece of every scenario as exponential sums for :func:`search`, and the state at its end.
 
     On the piece the load is ``Re(sum_r g[:, r] e^{nu_r t}) + p0 + p1 t``; the state is
@@ -343,4 +392,3 @@ def modal_piece(lam, V, Vinv, beta, q, nu, g, p0, p1, length, scale, poly, advan
                 for b in range(N):
                     acc += Vinv[s, i, b] * zL[b]
                 q[s, i] = acc
-

@@ -8,6 +8,7 @@ import math
 import numpy as np
 from numba import njit, types
 
+
 @njit(types.complex128(types.complex128), cache=True, nogil=True, error_model="numpy")
 def cexp(z):  # pragma: no cover - compiled
     """e**z; by its series where abs(z) < 1/256 (seven terms leave 3e-21)."""
@@ -28,4 +29,3 @@ def rexp(x):  # pragma: no cover - compiled
     if abs(x) < 0.00390625:
         return 1.0 + x * (1.0 + x * (0.5 + x * (1.0 / 6 + x * (1.0 / 24 + x * (1.0 / 120 + x * (1.0 / 720))))))
     return math.exp(x)
-

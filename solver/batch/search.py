@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""The batch search (compiled): piecewise-uniform grids per scenario, brackets of every channel's extrema, refinement."""
+"""The batch search (compiled): a piecewise-uniform grid per scenario, every channel's brackets, their refinement."""
 
 from __future__ import annotations
 
@@ -15,8 +15,21 @@ from .scalar import cabs, cexp, rexp
 _NEGLIGIBLE = 1e-15  # relative to a channel's envelope: below rounding
 _SINGLE = 2.7  # radians of |mu| a search step where one mode is live (its derivative vanishes once per pi)
 
-@njit(types.boolean(types.complex128[::1], types.float64[:, ::1], types.int64, types.int64, types.float64,
-                    types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
+
+@njit(
+    types.boolean(
+        types.complex128[::1],
+        types.float64[:, ::1],
+        types.int64,
+        types.int64,
+        types.float64,
+        types.float64[::1],
+        types.float64[::1],
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
     """Whether the envelope ``sum_k amp[c, k] e^{Re(mu_k) t}`` of some channel c reaches ``need[c]``."""
     for k in range(K):
@@ -31,9 +44,23 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
 
 
 # numba kernel: its scratch arrays come flat from search, so that nothing is allocated per scenario
-@njit(types.int64(types.complex128[::1], types.float64[:, :], types.float64, types.float64, types.float64,
-                  types.float64, types.boolean, types.float64[::1], types.float64[::1], types.float64[::1]),
-      cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.int64(
+        types.complex128[::1],
+        types.float64[:, :],
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.boolean,
+        types.float64[::1],
+        types.float64[::1],
+        types.float64[::1],
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, work):  # pragma: no cover - compiled
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
 
@@ -51,9 +78,9 @@ def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, wor
     K = mu.shape[0]
     nch = amp.shape[0]
     death = work[:K]
-    cut = work[K:2 * K]
-    size = work[2 * K:3 * K]
-    top = work[3 * K:3 * K + nch]
+    cut = work[K : 2 * K]
+    size = work[2 * K : 3 * K]
+    top = work[3 * K : 3 * K + nch]
     for c in range(nch):
         t = 0.0
         for k in range(K):
@@ -107,13 +134,60 @@ def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, wor
     return nseg
 
 
-# 22 flat arguments, 320 lines: numba's code for it is sensitive to restructuring (timed -8 % to +20 %)
-@njit(types.void(C2, C3, F2, F2, types.int64[::1], types.int64[::1], types.int64[::1], F1, F1, B2,
-                 types.boolean, F1, types.int64, types.int64, F1, types.float64,
-                 types.float64, types.float64, types.float64, F3, F3, B1),
-      cache=True, nogil=True, error_model="numpy")
-def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, first, uniform, grid, horizon,
-           spacing, coarser, split, max_search, bv, bt, bad):  # pragma: no cover - compiled
+# 22 flat arguments, 360 lines: numba's code for it is sensitive to restructuring (timed -8 % to +20 %)
+@njit(
+    types.void(
+        C2,
+        C3,
+        F2,
+        F2,
+        types.int64[::1],
+        types.int64[::1],
+        types.int64[::1],
+        F1,
+        F1,
+        B2,
+        types.boolean,
+        F1,
+        types.int64,
+        types.int64,
+        F1,
+        types.float64,
+        types.float64,
+        types.float64,
+        types.float64,
+        F3,
+        F3,
+        B1,
+    ),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
+def search(
+    mu,
+    coef,
+    cst,
+    lin,
+    vrow,
+    drow,
+    srow,
+    start,
+    length,
+    want,
+    free,
+    first,
+    uniform,
+    grid,
+    horizon,
+    spacing,
+    coarser,
+    split,
+    max_search,
+    bv,
+    bt,
+    bad,
+):  # pragma: no cover - compiled
     """Raise the running extrema ``bv``/``bt`` (sign, scenario, channel) with one piece of each scenario.
 
     Row j of the piece is the function ``Re(sum_k coef[s, j, k] e^{mu[s, k] t}) + cst[s, j] + lin[s, j] t``
@@ -256,7 +330,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
         # sample by sample: real parts of the exponentials, imaginary parts, then 1 and t (which carry the
         # polynomial part through the same product)
         Kc = Ke + 2
-        ET = e_buf[:M * Kc].reshape((M, Kc))
+        ET = e_buf[: M * Kc].reshape((M, Kc))
         times = t_buf[:M]
         # at 0, at the octaves toward 0 (series where the exponent is small) and uniform (by products);
         # then along the segments
@@ -327,7 +401,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                         row[im[k]] = b
                 m += 1
         # each channel's value, its derivative and the derivative's slope on the grid (one matrix product)
-        C = c_buf[:J * Kc].reshape((J, Kc))
+        C = c_buf[: J * Kc].reshape((J, Kc))
         for r in range(J):
             for k in range(K):
                 z = hc[r, k]
@@ -336,7 +410,7 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                     C[r, im[k]] = -z.imag
             C[r, Ke] = cst[s, r]
             C[r, Ke + 1] = lin[s, r]
-        Y = y_buf[:J * M].reshape((J, M))
+        Y = y_buf[: J * M].reshape((J, M))
         np.dot(C[:grid], ET.T, Y[:grid])
         mw = (M + 7) // 8
         for i in range(M, 8 * mw):
@@ -409,11 +483,34 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                             bt[g, s, c] = t0 + (times[i - 1] if vl >= vh else times[i])
                         w = times[i] - times[i - 1]
                         if vs + w * max(sgn * ya, -sgn * yb) >= bv[g, s, c] + _NEGLIGIBLE * env[c]:
-                            nb = add_bracket(br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i], v[i - 1],
-                                          v[i])
+                            nb = add_bracket(
+                                br_i, br_f, nb, i - 1, c, g, 0.0, w, ya, yb, yp[i - 1], yp[i], v[i - 1], v[i]
+                            )
                     else:
-                        nb = dip_brackets(br_i, br_f, nb, i - 1, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, cst[s, vr],
-                                  lin[s, vr], cst[s, dr], lin[s, dr], envd, want)
+                        nb = dip_brackets(
+                            br_i,
+                            br_f,
+                            nb,
+                            i - 1,
+                            c,
+                            vr,
+                            dr,
+                            hm,
+                            hc,
+                            ET,
+                            im,
+                            K,
+                            times,
+                            v,
+                            y,
+                            yp,
+                            cst[s, vr],
+                            lin[s, vr],
+                            cst[s, dr],
+                            lin[s, dr],
+                            envd,
+                            want,
+                        )
         # the samples beside each bracket first, so that refinement only runs where it can win
         for b in range(nb):
             c, g = br_i[b, 1], br_i[b, 2]
@@ -447,11 +544,27 @@ def search(mu, coef, cst, lin, vrow, drow, srow, start, length, want, free, firs
                 if seg_w[k] > tl:
                     om = max(om, cabs(hm[k]))
             tw = min(wd, spacing / om) if om > 0 else wd
-            bracket_newton(K, hm, im, cdv, cvv, ek, sgn, wd, tw, gl, gr, sgn * br_f[b, 4], sgn * br_f[b, 5], tl, cst[s, dr],
-                    lin[s, dr], vals)
+            bracket_newton(
+                K,
+                hm,
+                im,
+                cdv,
+                cvv,
+                ek,
+                sgn,
+                wd,
+                tw,
+                gl,
+                gr,
+                sgn * br_f[b, 4],
+                sgn * br_f[b, 5],
+                tl,
+                cst[s, dr],
+                lin[s, dr],
+                vals,
+            )
             tau = vals[0]
             v = sgn * (vals[1] + cst[s, vr] + lin[s, vr] * (tl + tau))
             if v > bv[g, s, c]:
                 bv[g, s, c] = v
                 bt[g, s, c] = t0 + tl + tau
-

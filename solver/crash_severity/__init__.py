@@ -37,7 +37,23 @@ from .olc import OLC, occupant_load_criterion
 from .report import SEVERITY_KEYS, SeverityMetric, SeverityResult, severity
 
 __all__ = [
-    "ASI", "ASI_CLASSES", "ASI_FILTER_HZ", "ASI_LIMITS", "ASI_METHODS", "G0", "HIC", "OLC", "SEVERITY_KEYS", "Clip",
-    "SeverityMetric", "SeverityResult", "acceleration_severity_index", "clip", "forward_pulse", "hic",
-    "hic_reference", "occupant_load_criterion", "severity",
+    "ASI",
+    "ASI_CLASSES",
+    "ASI_FILTER_HZ",
+    "ASI_LIMITS",
+    "ASI_METHODS",
+    "G0",
+    "HIC",
+    "OLC",
+    "SEVERITY_KEYS",
+    "Clip",
+    "SeverityMetric",
+    "SeverityResult",
+    "acceleration_severity_index",
+    "clip",
+    "forward_pulse",
+    "hic",
+    "hic_reference",
+    "occupant_load_criterion",
+    "severity",
 ]

@@ -29,7 +29,6 @@ ASI_FILTER_HZ = 13.0
 ASI_METHODS = ("en1317-2010", "en1317-1998")
 
 
-
 @dataclass(frozen=True)
 class ASI:
     """Single-axis acceleration severity index.
@@ -101,8 +100,9 @@ def _max_moving_average(t: Array, a: Array, delta: float) -> tuple[float, float]
     return float(mean[m]), float(s[m])
 
 
-def acceleration_severity_index(t: ArrayLike, a: ArrayLike, *, limit: float = ASI_LIMITS["x"],
-                                average: float | None = 0.05) -> ASI:
+def acceleration_severity_index(
+    t: ArrayLike, a: ArrayLike, *, limit: float = ASI_LIMITS["x"], average: float | None = 0.05
+) -> ASI:
     """Single-axis acceleration severity index (EN 1317-1): ``max_t |a_bar(t)| / limit``.
 
     ``a_bar(s) = 1/average int_s^(s + average) a`` is the moving average of EN 1317-1:1998 (``average`` =

@@ -26,7 +26,6 @@ _MEAN_RTOL = 1e-9  # a HIC candidate's mean may exceed max |a| by this much (rou
 _CHUNK = 1 << 16
 
 
-
 @dataclass(frozen=True)
 class HIC:
     """Head injury criterion of a window ``[t1, t2]``.
@@ -61,8 +60,9 @@ def _uniform_step(t: Array) -> float | None:
     return None
 
 
-def _hic_refine(t: Array, a: Array, c: Array, wt: float, amax: float, i: IntArray, k: IntArray
-                ) -> tuple[float, float, float]:
+def _hic_refine(
+    t: Array, a: Array, c: Array, wt: float, amax: float, i: IntArray, k: IntArray
+) -> tuple[float, float, float]:
     """Exact maximum over the cell pairs ``(i, i + k)``: every KKT point of the window polygon in each pair.
 
     A candidate whose mean exceeds ``amax`` (the largest ``a``) is a rounding artefact of a near-empty window
@@ -92,8 +92,11 @@ def _hic_refine(t: Array, a: Array, c: Array, wt: float, amax: float, i: IntArra
             add(u, w)
     with np.errstate(all="ignore"):
         # interior: a(t1) = a(t2) = c and c (t2 - t1) = 0.6 I, a quadratic in c
-        for lev in quadratic_roots(0.7 * (be1 - be2), l0 * be1 * be2 + al1 * be2 - al2 * be1,
-                                    -0.6 * (i0 * be1 * be2 + 0.5 * (al1 * al1 * be2 - al2 * al2 * be1))):
+        for lev in quadratic_roots(
+            0.7 * (be1 - be2),
+            l0 * be1 * be2 + al1 * be2 - al2 * be1,
+            -0.6 * (i0 * be1 * be2 + 0.5 * (al1 * al1 * be2 - al2 * al2 * be1)),
+        ):
             add((lev - al1) / be1, (lev - al2) / be2)
         for u in (zero, h1):  # t1 at a cell end: a(t2) (t2 - t1) = 0.6 I
             i1, l1 = i0 - p1(u), l0 - u
@@ -219,15 +222,15 @@ def hic(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC:
                 ith = f0 / amax**1.5
             if imax[k + 1] <= ith:
                 continue
-            imx = c[k + 1:] - c[:-(k + 1)]
+            imx = c[k + 1 :] - c[: -(k + 1)]
             idx = np.flatnonzero(imx > ith)
         else:
-            imx = c[k + 1:] - c[:-(k + 1)]
-            lmins = t[k:n - 1] - t[1:n - k]
+            imx = c[k + 1 :] - c[: -(k + 1)]
+            lmins = t[k : n - 1] - t[1 : n - k]
             with np.errstate(divide="ignore", invalid="ignore"):
                 mean = np.where(lmins > 0, np.minimum(imx / lmins, amax), amax)
             bound = imx * mean**1.5
-            idx = np.flatnonzero((bound > f0) & (lmins <= wt) & (h[:n - 1 - k] > 0) & (h[k:] > 0) & (imx > 0))
+            idx = np.flatnonzero((bound > f0) & (lmins <= wt) & (h[: n - 1 - k] > 0) & (h[k:] > 0) & (imx > 0))
         if idx.size:
             cand_i.append(idx)
             cand_k.append(np.full(idx.size, k, dtype=np.intp))
@@ -236,7 +239,7 @@ def hic(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC:
     if cand_i:
         ci, ck = np.concatenate(cand_i), np.concatenate(cand_k)
         for s in range(0, ci.size, _CHUNK):
-            f, r1, r2 = _hic_refine(t, a, c, wt, amax, ci[s:s + _CHUNK], ck[s:s + _CHUNK])
+            f, r1, r2 = _hic_refine(t, a, c, wt, amax, ci[s : s + _CHUNK], ck[s : s + _CHUNK])
             if f > best:
                 best, t1, t2 = f, r1, r2
     return HIC(float(best), t1, t2, float(window))
@@ -268,8 +271,8 @@ def hic_reference(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC
     best, t1, t2 = 0.0, None, None
     for i in range(n - 1):
         e = int(ends[i])
-        length = t[i + 1:e] - t[i]
-        integ = c[i + 1:e] - c[i]
+        length = t[i + 1 : e] - t[i]
+        integ = c[i + 1 : e] - c[i]
         ok = (length > 0) & (length <= wt) & (integ > 0)
         if not ok.any():
             continue

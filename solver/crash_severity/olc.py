@@ -36,8 +36,9 @@ class OLC:
     t2: float
 
 
-def occupant_load_criterion(t: ArrayLike, v: ArrayLike, x: ArrayLike, *, v0: float, free_flight: float = 0.065,
-                            restrained: float = 0.235) -> OLC | None:
+def occupant_load_criterion(
+    t: ArrayLike, v: ArrayLike, x: ArrayLike, *, v0: float, free_flight: float = 0.065, restrained: float = 0.235
+) -> OLC | None:
     """Occupant load criterion (Kübler et al.) of a vehicle's velocity and displacement.
 
     A virtual occupant moves on at ``v0`` until it has moved ``free_flight`` relative to the vehicle

@@ -30,11 +30,20 @@ Array = NDArray[np.float64]
 
 #: Names of the metrics of :func:`severity`, in order.
 SEVERITY_KEYS: tuple[str, ...] = (
-    "peak_deceleration", "delta_v", "time_of_zero_velocity", "dynamic_crush", "rebound_velocity",
-    "coefficient_of_restitution", "equivalent_square_wave", "olc", "clip3ms_continuous", "clip3ms_cumulative",
-    "hic15", "hic36", "asi",
+    "peak_deceleration",
+    "delta_v",
+    "time_of_zero_velocity",
+    "dynamic_crush",
+    "rebound_velocity",
+    "coefficient_of_restitution",
+    "equivalent_square_wave",
+    "olc",
+    "clip3ms_continuous",
+    "clip3ms_cumulative",
+    "hic15",
+    "hic36",
+    "asi",
 )
-
 
 
 @dataclass(frozen=True)
@@ -66,8 +75,14 @@ class SeverityMetric:
 
     def as_dict(self) -> dict[str, object]:
         """Plain JSON-ready dict."""
-        return {"name": self.name, "value": self.value, "unit": self.unit, "cfc": self.cfc, "time": self.time,
-                "extra": dict(self.extra)}
+        return {
+            "name": self.name,
+            "value": self.value,
+            "unit": self.unit,
+            "cfc": self.cfc,
+            "time": self.time,
+            "extra": dict(self.extra),
+        }
 
 
 @dataclass(frozen=True)
@@ -92,8 +107,11 @@ class SeverityResult:
 
     def as_dict(self) -> dict[str, object]:
         """Plain JSON-ready nested dicts."""
-        return {"impact_speed": self.impact_speed, "constants": self.constants,
-                "metrics": {k: m.as_dict() for k, m in self.metrics.items()}}
+        return {
+            "impact_speed": self.impact_speed,
+            "constants": self.constants,
+            "metrics": {k: m.as_dict() for k, m in self.metrics.items()},
+        }
 
 
 def _opt(x: float | np.floating | None) -> float | None:
@@ -110,16 +128,29 @@ def _uniform_dt(t: Array) -> float:
     """The uniform sample interval of ``t``, or a ValueError (filters need one)."""
     dt = (t[-1] - t[0]) / (t.size - 1)
     if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
-        raise ValueError("t must be uniformly sampled (to 1e-6 relative) when a signal is filtered; "
-                         "pass cfc=None for every channel and asi_method='en1317-1998' for a non-uniform record")
+        raise ValueError(
+            "t must be uniformly sampled (to 1e-6 relative) when a signal is filtered; "
+            "pass cfc=None for every channel and asi_method='en1317-1998' for a non-uniform record"
+        )
     return float(dt)
 
 
 # the public API: one keyword-only argument per filter class and option
-def severity(t: ArrayLike, a: ArrayLike, *, impact_speed: float, cfc: float | None = 60,
-             integration_cfc: float | None = 180, clip_cfc: float | None = 180, hic_cfc: float | None = 1000,
-             asi_cfc: float | None = 180, asi_method: Literal["en1317-2010", "en1317-1998"] = "en1317-2010",
-             constants: str = "j211", padding: Padding = "odd", pad_time: float = 0.01) -> SeverityResult:
+def severity(
+    t: ArrayLike,
+    a: ArrayLike,
+    *,
+    impact_speed: float,
+    cfc: float | None = 60,
+    integration_cfc: float | None = 180,
+    clip_cfc: float | None = 180,
+    hic_cfc: float | None = 1000,
+    asi_cfc: float | None = 180,
+    asi_method: Literal["en1317-2010", "en1317-1998"] = "en1317-2010",
+    constants: str = "j211",
+    padding: Padding = "odd",
+    pad_time: float = 0.01,
+) -> SeverityResult:
     """Crash-severity metrics of a vehicle's longitudinal acceleration pulse.
 
     The whole record is filtered once per distinct CFC (:func:`solver.cfc_filter`), then every metric is
@@ -191,9 +222,16 @@ def severity(t: ArrayLike, a: ArrayLike, *, impact_speed: float, cfc: float | No
         raise ValueError(f"asi_method must be one of {ASI_METHODS}, got {asi_method!r}")
     if not (tt[0] <= 0.0 < tt[-1]):
         raise ValueError(f"t must contain first contact t = 0 (t[0] <= 0 < t[-1]), got [{tt[0]:g}, {tt[-1]:g}]")
-    classes = {name: _cfc_arg(name, value) for name, value in (
-        ("cfc", cfc), ("integration_cfc", integration_cfc), ("clip_cfc", clip_cfc), ("hic_cfc", hic_cfc),
-        ("asi_cfc", asi_cfc))}
+    classes = {
+        name: _cfc_arg(name, value)
+        for name, value in (
+            ("cfc", cfc),
+            ("integration_cfc", integration_cfc),
+            ("clip_cfc", clip_cfc),
+            ("hic_cfc", hic_cfc),
+            ("asi_cfc", asi_cfc),
+        )
+    }
     needs_dt = any(c is not None for c in classes.values()) or asi_method == "en1317-2010"
     dt = _uniform_dt(tt) if needs_dt else 0.0
     filtered: dict[float | None, Array] = {None: aa}
@@ -266,9 +304,16 @@ def _kinematic_metrics(sg: _Signals, v0: float) -> list[SeverityMetric]:
     esw = v0 * v0 / (2 * crush) if crush is not None and crush > 0 else None
     out.append(SeverityMetric("equivalent_square_wave", esw, "m/s^2", ci))
     olc = occupant_load_criterion(tz, v, x, v0=v0) if v0 > 0 else None
-    out.append(SeverityMetric("olc", None if olc is None else olc.value, "m/s^2", ci,
-                              None if olc is None else olc.t2,
-                              {} if olc is None else {"t1": olc.t1, "t2": olc.t2}))
+    out.append(
+        SeverityMetric(
+            "olc",
+            None if olc is None else olc.value,
+            "m/s^2",
+            ci,
+            None if olc is None else olc.t2,
+            {} if olc is None else {"t1": olc.t1, "t2": olc.t2},
+        )
+    )
     return out
 
 
@@ -277,9 +322,17 @@ def _clip_and_hic_metrics(sg: _Signals) -> list[SeverityMetric]:
     tz = sg.tz
     cc = sg.cfc_of("clip_cfc")
     cl = clip(tz, -sg.pulse("clip_cfc"), duration=0.003)
-    out = [SeverityMetric("clip3ms_continuous", cl.continuous, "m/s^2", cc, cl.t_start,
-                          {"t_start": cl.t_start, "t_end": cl.t_start + cl.duration}),
-           SeverityMetric("clip3ms_cumulative", cl.cumulative, "m/s^2", cc)]
+    out = [
+        SeverityMetric(
+            "clip3ms_continuous",
+            cl.continuous,
+            "m/s^2",
+            cc,
+            cl.t_start,
+            {"t_start": cl.t_start, "t_end": cl.t_start + cl.duration},
+        ),
+        SeverityMetric("clip3ms_cumulative", cl.cumulative, "m/s^2", cc),
+    ]
     ch = sg.cfc_of("hic_cfc")
     a_g = sg.pulse("hic_cfc") / G0
     for name, w in (("hic15", 0.015), ("hic36", 0.036)):
@@ -296,10 +349,19 @@ def _asi_metric(sg: _Signals, asi_method: str, dt: float, padding: str) -> Sever
         b13, a13 = butterworth_lowpass(ASI_FILTER_HZ, dt, "the ASI's 13 Hz filter with dt")
         a_asi = forward_backward(a_asi, b13, a13, dt, padding, 0.5)
         asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=None)
-        extra: dict[str, object] = {"class": asi.class_, "filter": "EN1317 13 Hz", "method": asi_method,
-                                    "limit": ASI_LIMITS["x"]}
+        extra: dict[str, object] = {
+            "class": asi.class_,
+            "filter": "EN1317 13 Hz",
+            "method": asi_method,
+            "limit": ASI_LIMITS["x"],
+        }
     else:
         asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=0.05)
-        extra = {"class": asi.class_, "filter": "EN1317 50 ms moving average", "method": asi_method,
-                 "limit": ASI_LIMITS["x"], "window_end": asi.time + 0.05}
+        extra = {
+            "class": asi.class_,
+            "filter": "EN1317 50 ms moving average",
+            "method": asi_method,
+            "limit": ASI_LIMITS["x"],
+            "window_end": asi.time + 0.05,
+        }
     return SeverityMetric("asi", asi.value, "1", ca, asi.time, extra)

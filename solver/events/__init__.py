@@ -40,8 +40,14 @@ def _changes(model: NonlinearModel, t: float, before: Config, after: Config, eve
             events.append((t, e.name, STATE_NAMES[before.modes[j]], STATE_NAMES[after.modes[j]]))
 
 
-def simulate_events(model: NonlinearModel, end_time: float, output_interval: float, *,
-                    max_samples: int = 10_000_000, max_events: int = 100_000) -> HybridResult:
+def simulate_events(
+    model: NonlinearModel,
+    end_time: float,
+    output_interval: float,
+    *,
+    max_samples: int = 10_000_000,
+    max_events: int = 100_000,
+) -> HybridResult:
     """Exact event-driven response on the grid ``0, h, ..., end_time`` (see :func:`solver.simulate`)."""
     h = float(output_interval)
     n_samples = grid_size(end_time, h)
@@ -60,7 +66,7 @@ def simulate_events(model: NonlinearModel, end_time: float, output_interval: flo
     for xi, ex in enumerate(exos):
         last_piece = xi == len(exos) - 1
         if xi > 0:
-            z = np.concatenate([z[:2 * n], ex.w0, [1.0]])
+            z = np.concatenate([z[: 2 * n], ex.w0, [1.0]])
         while True:
             try:
                 new_cfg, sys = settle(model, cfg, z, ex, cache)
@@ -90,8 +96,9 @@ def simulate_events(model: NonlinearModel, end_time: float, output_interval: flo
     return _collect(model, phases, events, n_samples, h, status, message)
 
 
-def _collect(model: NonlinearModel, phases: list[Phase], events: list[Event], n_samples: int, h: float,
-             status: int, message: str) -> HybridResult:
+def _collect(
+    model: NonlinearModel, phases: list[Phase], events: list[Event], n_samples: int, h: float, status: int, message: str
+) -> HybridResult:
     """The result: every channel and state on the output grid from the phases' output samples."""
     n, m = len(model.bodies), len(model.elements)
     nc = 3 * n + 2 * m
@@ -109,7 +116,18 @@ def _collect(model: NonlinearModel, phases: list[Phase], events: list[Event], n_
     if status == 0 and not np.all(np.isfinite(Y)):
         status, message = -1, "response is not finite"
     return HybridResult(
-        model=model, t=np.arange(n_samples, dtype=float) * h,
-        displacement=Y[:n], velocity=Y[n:2 * n], acceleration=Y[2 * n:3 * n],
-        deformation=Y[3 * n:3 * n + m], force=Y[3 * n + m:], state=state, applied_force=U,
-        status=status, message=message, phases=phases, analysis=ANALYSIS, events=events)
+        model=model,
+        t=np.arange(n_samples, dtype=float) * h,
+        displacement=Y[:n],
+        velocity=Y[n : 2 * n],
+        acceleration=Y[2 * n : 3 * n],
+        deformation=Y[3 * n : 3 * n + m],
+        force=Y[3 * n + m :],
+        state=state,
+        applied_force=U,
+        status=status,
+        message=message,
+        phases=phases,
+        analysis=ANALYSIS,
+        events=events,
+    )

@@ -44,7 +44,7 @@ def _integrands(model: NonlinearModel, cfg: Config, sys: System) -> tuple[Array,
     alpha, beta, gamma = [], [], []
     for j, e in enumerate(model.elements):
         dv = np.zeros(Na)
-        dv[n:2 * n] = model.D[j]
+        dv[n : 2 * n] = model.D[j]
         md = cfg.modes[j]
         closed = md not in (OPEN, LOCKED)
         alpha.append(dv)
@@ -52,7 +52,7 @@ def _integrands(model: NonlinearModel, cfg: Config, sys: System) -> tuple[Array,
         gamma.append(e.damping if closed else 0.0)
     for j, e in enumerate(model.elements):
         dv = np.zeros(Na)
-        dv[n:2 * n] = model.D[j]
+        dv[n : 2 * n] = model.D[j]
         factor = 0.0
         if isinstance(e, ElasticPlastic) and cfg.modes[j] in (ELASTIC, PLASTIC):
             factor = 1.0 - e.slopes[cfg.segs[j]] / e.unloading_stiffness
@@ -82,7 +82,7 @@ def _step_integrals(ph: Phase, Al: Array, Be: Array, Ga: Array) -> tuple[Array, 
         sel = np.nonzero(widths == w)[0]
         taus = 0.5 * w * (1 + _GL_X)
         coef = (taus[:, None] / sys.ak_width) ** np.arange(p + 1.0)[None, :]
-        Phi = np.tensordot(coef, sys.ak[:p + 1], axes=(1, 0))  # (g, Na, Na)
+        Phi = np.tensordot(coef, sys.ak[: p + 1], axes=(1, 0))  # (g, Na, Na)
         Zg = Phi @ Zs[:, sel]  # (g, Na, k)
         vals = (Al @ Zg) * (Be @ Zg) * Ga[None, :, None]  # (g, nq, k)
         per[:, sel] = 0.5 * w * np.tensordot(_GL_W, vals, axes=(0, 0))
@@ -104,7 +104,7 @@ def energy(res: HybridResult) -> EnergyHistory:
         cfg, sys = ph.config, ph.system
         e_start = _elastic_energy(model, cfg, sys, ph.z_start[:, None])[:, 0]
         if initial is None:
-            initial = float(0.5 * model.masses @ ph.z_start[n:2 * n] ** 2 + e_start.sum())
+            initial = float(0.5 * model.masses @ ph.z_start[n : 2 * n] ** 2 + e_start.sum())
         if prev_end is not None:
             carry[:m] += prev_end - e_start  # stored energy lost at a switch goes to the element's damper
         Al, Be, Ga = _integrands(model, cfg, sys)
@@ -113,11 +113,11 @@ def energy(res: HybridResult) -> EnergyHistory:
         if ph.count:
             assert ph.block is not None
             # output samples sit on search points (or at the start / the final end)
-            out_times = res.t[ph.first:ph.first + ph.count]
+            out_times = res.t[ph.first : ph.first + ph.count]
             idx = np.searchsorted(ts, out_times - 1e-12 * np.maximum(1.0, out_times))
             idx = np.clip(idx, 0, ts.size - 1)
-            cum[:, ph.first:ph.first + ph.count] = csum[:, idx]
-            elastic[:, ph.first:ph.first + ph.count] = _elastic_energy(model, cfg, sys, ph.block.T)
+            cum[:, ph.first : ph.first + ph.count] = csum[:, idx]
+            elastic[:, ph.first : ph.first + ph.count] = _elastic_energy(model, cfg, sys, ph.block.T)
         carry = csum[:, -1]
         prev_end = _elastic_energy(model, cfg, sys, ph.z_end[:, None])[:, 0]
     names = model.element_names
@@ -125,7 +125,7 @@ def energy(res: HybridResult) -> EnergyHistory:
         kinetic=kinetic,
         elastic={e: elastic[j] for j, e in enumerate(names)},
         dissipated={e: cum[j] for j, e in enumerate(names)},
-        external_work=cum[2 * m:].sum(axis=0) if nl else np.zeros(ns),
+        external_work=cum[2 * m :].sum(axis=0) if nl else np.zeros(ns),
         initial=float(initial or 0.0),
         plastic={e: cum[m + j] for j, e in enumerate(names)},
     )

@@ -75,6 +75,12 @@ def impact(res: HybridResult) -> ImpactMetrics | None:
     rebound = v_sep if v_sep is not None else float(res.velocity[i, -1])
     speed = -v_c
     return ImpactMetrics(
-        reference_body=ref, impact_speed=speed, time_of_contact=t_contact,
-        dynamic_crush=x_c - lo.value, time_of_dynamic_crush=lo.time, time_of_separation=t_sep,
-        rebound_velocity=rebound, coefficient_of_restitution=rebound / speed if speed > 0 else math.nan)
+        reference_body=ref,
+        impact_speed=speed,
+        time_of_contact=t_contact,
+        dynamic_crush=x_c - lo.value,
+        time_of_dynamic_crush=lo.time,
+        time_of_separation=t_sep,
+        rebound_velocity=rebound,
+        coefficient_of_restitution=rebound / speed if speed > 0 else math.nan,
+    )

@@ -10,6 +10,7 @@ from numba import njit, types
 
 from ..linalg.types import B2, F1, F2, F3
 
+
 @njit(types.int64[::1](F2, F2, F2, F1, F1, B2), cache=True, nogil=True, error_model="numpy")
 def guard_scan(YY, absG, S, ts, tol, cand):  # pragma: no cover - compiled
     """Grid steps where a guard may cross its threshold; fills ``tol`` and ``cand``, returns the steps.
@@ -36,8 +37,9 @@ def guard_scan(YY, absG, S, ts, tol, cand):  # pragma: no cover - compiled
         dt = ts[i + 1] - ts[i]
         hit = False
         for g in range(ng):
-            c = YY[i + 1, g] > tol[g] or (YY[i, ng + g] > 0 and YY[i + 1, ng + g] < 0
-                                          and YY[i, g] + dt * YY[i, ng + g] > tol[g])
+            c = YY[i + 1, g] > tol[g] or (
+                YY[i, ng + g] > 0 and YY[i + 1, ng + g] < 0 and YY[i, g] + dt * YY[i, ng + g] > tol[g]
+            )
             cand[i, g] = c
             hit = hit or c
         if hit:
@@ -70,8 +72,12 @@ def _horner12(c, x):  # pragma: no cover - compiled
     return df, d2
 
 
-@njit(types.float64(F1, types.float64, types.float64, types.int64, types.float64),
-      cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.float64(F1, types.float64, types.float64, types.int64, types.float64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def _poly_root(c, lo, hi, order, start):  # pragma: no cover - compiled
     """Root in [lo, hi] of the polynomial (``order=0``, negative at ``lo``) or of its derivative (``order=1``,
     a maximum): safeguarded Newton to 1e-14 from ``start`` (the midpoint if outside)."""
@@ -99,8 +105,12 @@ def _poly_root(c, lo, hi, order, start):  # pragma: no cover - compiled
     return x
 
 
-@njit(types.float64(types.float64, types.float64, types.float64, types.float64),
-      cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.float64(types.float64, types.float64, types.float64, types.float64),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
     """Where the chord through (lo, f_lo) and (hi, f_hi) crosses zero (the midpoint if it does not)."""
     d = f_hi - f_lo
@@ -109,8 +119,12 @@ def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
 
 
 # numba kernel: the series terms, guard rows, samples and output passed flat
-@njit(types.void(F3, F1, types.float64, types.int64, types.int64[::1], F1, types.float64, F2, F1),
-      cache=True, nogil=True, error_model="numpy")
+@njit(
+    types.void(F3, F1, types.float64, types.int64, types.int64[::1], F1, types.float64, F2, F1),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
 def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover - compiled
     """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (NaN if none), from the exact series.
 
@@ -123,7 +137,7 @@ def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover
     Na = z.shape[0]
     cy = np.empty((p + 1, ng))
     for k in range(p + 1):
-        rk = ratio ** k
+        rk = ratio**k
         for j in range(ng):
             acc = 0.0
             row = gi[j]
@@ -279,8 +293,7 @@ def guard_matrix(js, coef, D, force):  # pragma: no cover - compiled
     return G
 
 
-@njit(types.UniTuple(F2, 3)(F2, F2, F1, types.int64[::1], F2, F2), cache=True, nogil=True,
-      error_model="numpy")
+@njit(types.UniTuple(F2, 3)(F2, F2, F1, types.int64[::1], F2, F2), cache=True, nogil=True, error_model="numpy")
 def linear_system(bc, D, minv, load_body, exG, S):  # pragma: no cover - compiled
     """State matrix on ``[x, v, w, 1]`` (affine column zero), element force rows and body forces ``Fz``.
 
@@ -315,4 +328,3 @@ def linear_system(bc, D, minv, load_body, exG, S):  # pragma: no cover - compile
         for r in range(q):
             A[2 * n + i, 2 * n + r] = S[i, r]
     return A, force, Fz
-

@@ -18,8 +18,14 @@ def extrema(res: HybridResult, channels: Sequence[str] | None = None) -> Extrema
     names = res.channel_names
     rows = np.arange(len(names)) if channels is None else np.array([names.index(c) for c in channels])
     phases = res.phases
-    return extrema_of(tuple(names[i] for i in rows), phases, [ph.system.C[rows] for ph in phases],
-                      [ph.grid_z for ph in phases], [ph.grid_t for ph in phases], [ph.system.rho for ph in phases])
+    return extrema_of(
+        tuple(names[i] for i in rows),
+        phases,
+        [ph.system.C[rows] for ph in phases],
+        [ph.grid_z for ph in phases],
+        [ph.grid_t for ph in phases],
+        [ph.system.rho for ph in phases],
+    )
 
 
 def peaks(res: HybridResult) -> Peaks:
@@ -33,14 +39,17 @@ def peaks(res: HybridResult) -> Peaks:
     for j, e in enumerate(res.model.elements):
         if isinstance(e, ElasticPlastic):
             # while loading, the largest deformation is the current one
-            dm = max(last.dmax[j], float(res.deformation[j, -1])) if last.modes[j] in (ELASTIC, PLASTIC) \
+            dm = (
+                max(last.dmax[j], float(res.deformation[j, -1]))
+                if last.modes[j] in (ELASTIC, PLASTIC)
                 else last.dmax[j]
+            )
             pset[e.name] = e.permanent_set(dm)
     return Peaks(
-        max=hi, min=lo,
+        max=hi,
+        min=lo,
         settling_time={b: settling_time(res.t, res.displacement[i]) for i, b in enumerate(res.body_names)},
-        absorbed_energy={e: float(np.max(en.elastic[e] + en.dissipated[e] + en.plastic[e]))
-                         for e in res.element_names},
+        absorbed_energy={e: float(np.max(en.elastic[e] + en.dissipated[e] + en.plastic[e])) for e in res.element_names},
         dissipated_energy={e: float(en.dissipated[e][-1]) for e in res.element_names},
         plastic_energy={e: float(en.plastic[e][-1]) for e in res.element_names},
         permanent_set=pset,

@@ -57,8 +57,9 @@ def _leading_sign(sys: System, z: Array) -> Array:
     return leading_sign(sys.guards, sys.abs_guards, sys.A, sys.abs_A, np.ascontiguousarray(z, dtype=float))
 
 
-def settle(model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece,
-           cache: dict[tuple[object, ...], System]) -> tuple[Config, System]:
+def settle(
+    model: NonlinearModel, cfg: Config, z: Array, ex: ExoPiece, cache: dict[tuple[object, ...], System]
+) -> tuple[Config, System]:
     """Switch elements until no guard is violated just after the current instant."""
     for _ in range(4 * len(model.elements) + 8):
         key = (cfg.key(), id(ex))
@@ -134,8 +135,9 @@ def _scan(sys: System, z: Array, t: float, j: int, last_j: int) -> tuple[list[Ar
     return tl, zl, (t_prev, z_prev, None)
 
 
-def run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: float, n_samples: int,
-              t_final: float | None) -> tuple[Phase, Array, float, IntArray | None]:
+def run_phase(
+    sys: System, cfg: Config, z: Array, t: float, stop: float, h: float, n_samples: int, t_final: float | None
+) -> tuple[Phase, Array, float, IntArray | None]:
     """Propagate from ``(t, z)`` to the first event or ``stop``; returns the phase, end state and time.
 
     ``t_final`` (the last output time, on the last pulse piece) makes the phase run to the end of the grid.
@@ -164,8 +166,17 @@ def run_phase(sys: System, cfg: Config, z: Array, t: float, stop: float, h: floa
     if t_final is not None and fired is None and grid_t.size:
         grid_t, grid_z = grid_t[:-1], grid_z[:-1]  # the final sample is the phase end
     skip = 1 if grid_t.size and grid_t[0] <= t else 0  # a grid point at the phase start
-    ph = Phase(start=t, end=t_end, A=sys.A, config=cfg, system=sys, z_start=z, z_end=z_end,
-               grid_t=grid_t[skip:], grid_z=grid_z[skip:].T)
+    ph = Phase(
+        start=t,
+        end=t_end,
+        A=sys.A,
+        config=cfg,
+        system=sys,
+        z_start=z,
+        z_end=z_end,
+        grid_t=grid_t[skip:],
+        grid_z=grid_z[skip:].T,
+    )
     _output_samples(ph, grid_t, grid_z, j_first, r, h, t_final is not None and fired is None)
     return ph, z_end, t_end, fired
 
@@ -185,8 +196,7 @@ def _output_samples(ph: Phase, grid_t: Array, grid_z: Array, j_first: int, r: in
     ph.block = out_z
 
 
-def _search(sys: System, z_prev: Array, t_prev: float, blk: Array,
-            times: Array) -> tuple[int, float, IntArray] | None:
+def _search(sys: System, z_prev: Array, t_prev: float, blk: Array, times: Array) -> tuple[int, float, IntArray] | None:
     """First guard crossing in the intervals [t_prev, times[0]], [times[0], times[1]], ..."""
     if sys.guards.shape[0] == 0:
         return None
@@ -232,7 +242,15 @@ def _first_roots(sys: System, z: Array, width: float, gi: IntArray, tol: Array) 
     """
     p = sys.series(width)
     out = np.empty(gi.size)
-    first_roots(sys.gk, np.ascontiguousarray(z, dtype=float), width / sys.ak_width, p,
-                np.ascontiguousarray(gi, dtype=np.int64), np.ascontiguousarray(tol, dtype=float), width,
-                _sample_powers(p), out)
+    first_roots(
+        sys.gk,
+        np.ascontiguousarray(z, dtype=float),
+        width / sys.ak_width,
+        p,
+        np.ascontiguousarray(gi, dtype=np.int64),
+        np.ascontiguousarray(tol, dtype=float),
+        width,
+        _sample_powers(p),
+        out,
+    )
     return out

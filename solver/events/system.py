@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -59,10 +60,10 @@ class System:
         """Channel rows: displacement, velocity, acceleration, deformation, force."""
         n, m, Na = self.n_bodies, self.force.shape[0], self.A.shape[0]
         C = np.zeros((3 * n + 2 * m, Na))
-        C[:2 * n, :2 * n] = np.eye(2 * n)
-        C[2 * n:3 * n] = self.A[n:2 * n]
-        C[3 * n:3 * n + m, :n] = self.D
-        C[3 * n + m:] = self.force
+        C[: 2 * n, : 2 * n] = np.eye(2 * n)
+        C[2 * n : 3 * n] = self.A[n : 2 * n]
+        C[3 * n : 3 * n + m, :n] = self.D
+        C[3 * n + m :] = self.force
         return C
 
     @functools.cached_property
@@ -71,7 +72,7 @@ class System:
         n = self.n_bodies
         sp = self.force.copy()
         free = [j for j in range(sp.shape[0]) if j not in self.locked]
-        sp[free, n:2 * n] = 0.0
+        sp[free, n : 2 * n] = 0.0
         return sp
 
     @functools.cached_property
@@ -112,8 +113,9 @@ class System:
             p = taylor_degree(self.rho * w)
             assert self.lin is not None
             # A = [[L, f], [0, 0]]: (A w)^k / k! = [[(L w)^k / k!, (L w)^(k-1) / (k-1)! (f w) / k], [0, 0]]
-            self.ak, self.gk = series_terms(self.lin.powers(p + 3, w), np.ascontiguousarray(self.A[:, -1] * w),
-                                            self.guards)
+            self.ak, self.gk = series_terms(
+                self.lin.powers(p + 3, w), np.ascontiguousarray(self.A[:, -1] * w), self.guards
+            )
             self.ak_width = w
         return taylor_degree(self.rho * width)
 
@@ -126,7 +128,7 @@ class System:
         the repeated products of the propagation."""
         p = self.series(tau) + 2
         Na = self.A.shape[0]
-        return np.asarray((self.taylor(tau, p) @ self.ak[:p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na))
+        return np.asarray((self.taylor(tau, p) @ self.ak[: p + 1].reshape(p + 1, Na * Na)).reshape(Na, Na))
 
     def state(self, z: Array, tau: float) -> Array:
         """``expm(A tau) @ z`` for ``0 <= tau <= hs`` from the series."""
@@ -175,8 +177,9 @@ def _linear_part(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> LinearPart
     n, m = len(model.bodies), len(model.elements)
     q = ex.S.shape[0]
     D = model.D
-    bc = np.array([_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[1:] for j, e in enumerate(model.elements)],
-                  dtype=float).reshape(m, 2)
+    bc = np.array(
+        [_coeffs(e, cfg.modes[j], cfg.segs[j], cfg.dmax[j])[1:] for j, e in enumerate(model.elements)], dtype=float
+    ).reshape(m, 2)
     locked = tuple(j for j, md in enumerate(cfg.modes) if md == LOCKED)
     names = model.body_names
     load_body = np.array([names.index(ld.body) for ld in model.loads], dtype=np.int64)
@@ -188,13 +191,14 @@ def _linear_part(model: NonlinearModel, cfg: Config, ex: ExoPiece) -> LinearPart
         Gc = D[list(locked)]
         lam_map = np.linalg.pinv(Gc @ (minv[:, None] * Gc.T)) @ (Gc * minv[None, :])
         lam = lam_map @ Fz
-        A[n:2 * n] = minv[:, None] * (Fz - Gc.T @ lam)
+        A[n : 2 * n] = minv[:, None] * (Fz - Gc.T @ lam)
         force[list(locked)] = lam
     return LinearPart(A, force, lam_map, locked)
 
 
-def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece,
-             cache: dict[tuple[object, ...], LinearPart] | None = None) -> System:
+def assemble(
+    model: NonlinearModel, cfg: Config, ex: ExoPiece, cache: dict[tuple[object, ...], LinearPart] | None = None
+) -> System:
     """Augmented matrix, channel map and guards of a configuration."""
     n = len(model.bodies)
     q = ex.S.shape[0]
@@ -217,21 +221,23 @@ def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece,
     if locked:
         assert lin.lam_map is not None
         lam0 = lin.lam_map @ f_body
-        A[n:2 * n, one] = minv * (f_body - D[locked].T @ lam0)
+        A[n : 2 * n, one] = minv * (f_body - D[locked].T @ lam0)
         force[locked, one] = lam0
     else:
-        A[n:2 * n, one] = minv * f_body
+        A[n : 2 * n, one] = minv * f_body
     loads = np.zeros((len(model.loads), Na))
     if q:
-        loads[:, 2 * n:2 * n + q] = ex.G
+        loads[:, 2 * n : 2 * n + q] = ex.G
     # every guard is  p*d + r*d' + s*1 + f*force  of one element
     spec: list[tuple[int, str, float, float, float, float]] = []
     for j, e in enumerate(model.elements):
         md = cfg.modes[j]
         if isinstance(e, Contact):
             if md == OPEN and cfg.clip[j]:
-                spec += [(j, "engage", e.stiffness, e.damping, -e.stiffness * e.gap, 0.0),
-                         (j, "separate", -1.0, 0.0, e.gap, 0.0)]
+                spec += [
+                    (j, "engage", e.stiffness, e.damping, -e.stiffness * e.gap, 0.0),
+                    (j, "separate", -1.0, 0.0, e.gap, 0.0),
+                ]
             elif md == OPEN:
                 spec.append((j, "close", 1.0, 0.0, -e.gap, 0.0))
             else:
@@ -248,10 +254,16 @@ def assemble(model: NonlinearModel, cfg: Config, ex: ExoPiece,
                 spec += [(j, "yield", 0.0, 0.0, -e.backbone(dm), 1.0), (j, "open", 0.0, 0.0, 0.0, -1.0)]
             elif cfg.clip[j]:
                 ku = e.unloading_stiffness
-                spec += [(j, "engage", ku, e.damping, e.backbone(dm) - ku * dm, 0.0),
-                         (j, "separate", -1.0, 0.0, e.permanent_set(dm), 0.0)]
+                spec += [
+                    (j, "engage", ku, e.damping, e.backbone(dm) - ku * dm, 0.0),
+                    (j, "separate", -1.0, 0.0, e.permanent_set(dm), 0.0),
+                ]
             else:
                 spec.append((j, "close", 1.0, 0.0, -e.permanent_set(dm), 0.0))
-    G = guard_matrix(np.array([g[0] for g in spec], dtype=np.int64),
-                     np.array([g[2:] for g in spec], dtype=float).reshape(len(spec), 4), D, force)
+    G = guard_matrix(
+        np.array([g[0] for g in spec], dtype=np.int64),
+        np.array([g[2:] for g in spec], dtype=float).reshape(len(spec), 4),
+        D,
+        force,
+    )
     return System(A, force, G, [(g[0], g[1]) for g in spec], loads, D, tuple(locked), n_bodies=n, lin=lin)

@@ -10,6 +10,7 @@ from numba import njit, types
 
 from .types import B1, C2, F1, F2, F3
 
+
 @njit(types.Tuple((F2, F1))(F2), cache=True, nogil=True)
 def balance(A):  # pragma: no cover - compiled
     """``(D^-1 A D, diag D)`` with D a diagonal of powers of two evening out row and column norms (LAPACK gebal).
@@ -229,4 +230,3 @@ def eigenvalues(A, lam, bad):  # pragma: no cover - compiled
             bad[s] = True
         for i in range(N):
             lam[s, i] = complex(wr[i + 1], wi[i + 1])
-

@@ -10,6 +10,7 @@ from numba import njit, types
 
 from .types import F2
 
+
 @njit(types.void(F2, F2), cache=True, nogil=True)
 def doubling(step, out):  # pragma: no cover - compiled
     """Fill rows ``out[k] = out[0] @ step**k`` in O(log k) matrix products (``step`` is the transposed propagator)."""
@@ -18,14 +19,28 @@ def doubling(step, out):  # pragma: no cover - compiled
     Q = step.copy()
     while filled < count:
         k = min(filled, count - filled)
-        np.dot(out[:k], Q, out[filled:filled + k])
+        np.dot(out[:k], Q, out[filled : filled + k])
         filled += k
         if filled < count:
             Q = np.dot(Q, Q)
 
 
-_PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0, 129060195264000.0,
-           10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0, 40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_PADE13 = (
+    64764752532480000.0,
+    32382376266240000.0,
+    7771770303897600.0,
+    1187353796428800.0,
+    129060195264000.0,
+    10559470521600.0,
+    670442572800.0,
+    33522128640.0,
+    1323241920.0,
+    40840800.0,
+    960960.0,
+    16380.0,
+    182.0,
+    1.0,
+)
 
 
 _THETA13 = 5.371920351148152
@@ -55,7 +70,7 @@ def expm(A):  # pragma: no cover - compiled
     if not math.isfinite(norm):
         return np.full((n, n), np.nan)
     s = max(int(math.ceil(math.log2(norm / _THETA13))), 0) if norm > _THETA13 else 0
-    X = A * (0.5 ** s)
+    X = A * (0.5**s)
     b = _PADE13
     eye = np.eye(n)
     X2 = np.dot(X, X)
@@ -83,4 +98,3 @@ def exo_exp(S, tau):  # pragma: no cover - compiled
         else:
             out[i, i], out[i, i + 1], out[i + 1, i], out[i + 1, i + 1] = 1.0, a * tau, b * tau, 1.0
     return out
-

@@ -8,6 +8,7 @@ from numba import njit, types
 
 from .types import F1, F2, F3
 
+
 @njit(F3(F2, types.int64), cache=True, nogil=True, error_model="numpy")
 def scaled_powers(A, count):  # pragma: no cover - compiled
     """``A^k / k!`` for k < count, each from the previous one (the terms of ``expm(A)``'s series)."""
@@ -30,4 +31,3 @@ def taylor_apply(ak, p, r, z):  # pragma: no cover - compiled
         for i in range(Na):
             out[i] = out[i] * r + term[i]
     return out
-
