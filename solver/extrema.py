@@ -48,7 +48,7 @@ class Interval(Protocol):
     error_model="numpy",
     inline="always",
 )
-def cubic_turn(a, b, da, db):  # pragma: no cover - compiled
+def cubic_turn(a: float, b: float, da: float, db: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """Turning point u in (0, 1) and value of the cubic with p(0) = a, p(1) = b, p'(0) = da, p'(1) = db.
 
     The slopes have opposite signs, so the quadratic p' has exactly one root in (0, 1).
@@ -72,7 +72,9 @@ def cubic_turn(a, b, da, db):  # pragma: no cover - compiled
     nogil=True,
     error_model="numpy",
 )
-def plateau_candidates(Yd, Ydd, dt, frac):  # pragma: no cover - compiled
+def plateau_candidates(
+    Yd: NDArray[np.float64], Ydd: NDArray[np.float64], dt: NDArray[np.float64], frac: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """Steps where a derivative (rows of ``Yd``, slopes ``Ydd``) may dip across zero and back unseen.
 
     The derivative keeps its sign at both ends of the step, its slope turns toward zero and away, and

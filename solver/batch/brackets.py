@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from ..extrema import cubic_turn
 from .scalar import cexp, rexp
@@ -19,7 +20,7 @@ from .scalar import cexp, rexp
     error_model="numpy",
     inline="always",
 )
-def row_value(C, ET, r, i):  # pragma: no cover - compiled
+def row_value(C: NDArray[np.float64], ET: NDArray[np.float64], r: int, i: int) -> float:  # pragma: no cover - compiled
     """Row ``r`` of the grid product at sample ``i``, for a row left out of it."""
     acc = 0.0
     for k in range(C.shape[1]):
@@ -34,7 +35,9 @@ def row_value(C, ET, r, i):  # pragma: no cover - compiled
     error_model="numpy",
     inline="always",
 )
-def exp_sample(ET, im, k, i):  # pragma: no cover - compiled
+def exp_sample(
+    ET: NDArray[np.float64], im: NDArray[np.int64], k: int, i: int
+) -> complex:  # pragma: no cover - compiled
     """``e_k`` at grid sample ``i``."""
     return complex(ET[i, k], ET[i, im[k]] if im[k] >= 0 else 0.0)
 
@@ -62,7 +65,22 @@ def exp_sample(ET, im, k, i):  # pragma: no cover - compiled
     error_model="numpy",
     inline="always",
 )
-def add_bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pragma: no cover - compiled
+def add_bracket(
+    br_i: NDArray[np.int64],
+    br_f: NDArray[np.float64],
+    nb: int,
+    i: int,
+    c: int,
+    g: int,
+    off: float,
+    w: float,
+    gl: float,
+    gr: float,
+    hl: float,
+    hr: float,
+    vl: float,
+    vr: float,
+) -> int:  # pragma: no cover - compiled
     """Append a bracket; returns the new count."""
     br_i[nb, 0], br_i[nb, 1], br_i[nb, 2] = i, c, g
     br_f[nb, 0], br_f[nb, 1], br_f[nb, 2], br_f[nb, 3] = off, w, gl, gr
@@ -77,7 +95,9 @@ def add_bracket(br_i, br_f, nb, i, c, g, off, w, gl, gr, hl, hr, vl, vr):  # pra
     error_model="numpy",
     inline="always",
 )
-def mark_steps(y, yp, flags, M):  # pragma: no cover - compiled
+def mark_steps(
+    y: NDArray[np.float64], yp: NDArray[np.float64], flags: NDArray[np.uint8], M: int
+) -> None:  # pragma: no cover - compiled
     """``flags[i]``, 0 < i < M, for the step from sample i - 1 to i: bit 0 if y changes sign (``y <= 0``),
     bit 1 if it does not but its slope ``yp`` points towards zero at i - 1 and away from it at i (y may
     dip across zero and back)."""
@@ -121,8 +141,29 @@ def mark_steps(y, yp, flags, M):  # pragma: no cover - compiled
     inline="always",
 )
 def dip_brackets(
-    br_i, br_f, nb, i, c, vr, dr, hm, hc, ET, im, K, times, v, y, yp, vc, vl, d0, d1, envd, want
-):  # pragma: no cover - compiled
+    br_i: NDArray[np.int64],
+    br_f: NDArray[np.float64],
+    nb: int,
+    i: int,
+    c: int,
+    vr: int,
+    dr: int,
+    hm: NDArray[np.complex128],
+    hc: NDArray[np.complex128],
+    ET: NDArray[np.float64],
+    im: NDArray[np.int64],
+    K: int,
+    times: NDArray[np.float64],
+    v: NDArray[np.float64],
+    y: NDArray[np.float64],
+    yp: NDArray[np.float64],
+    vc: float,
+    vl: float,
+    d0: float,
+    d1: float,
+    envd: float,
+    want: NDArray[np.bool_],
+) -> int:  # pragma: no cover - compiled
     """Brackets of a derivative that dips across zero and back inside step (i, i + 1); returns the new count.
 
     The step's samples have the same sign and its slope points towards zero at i and away from it at
@@ -191,8 +232,24 @@ def dip_brackets(
     error_model="numpy",
 )
 def bracket_newton(
-    K, mu, im, cd, cv, ek, sgn, width, tw, gl, gr, hl, hr, tl, d0, d1, vals
-):  # pragma: no cover - compiled
+    K: int,
+    mu: NDArray[np.complex128],
+    im: NDArray[np.int64],
+    cd: NDArray[np.complex128],
+    cv: NDArray[np.complex128],
+    ek: NDArray[np.complex128],
+    sgn: float,
+    width: float,
+    tw: float,
+    gl: float,
+    gr: float,
+    hl: float,
+    hr: float,
+    tl: float,
+    d0: float,
+    d1: float,
+    vals: NDArray[np.float64],
+) -> float:  # pragma: no cover - compiled
     """Safeguarded Newton on a bracket's derivative; ``vals`` gets (local time, value).
 
     ``cd`` and ``cv`` are the derivative's and the value's coefficients at the bracket's start, so that

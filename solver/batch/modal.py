@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from ..linalg.types import B1, C2, C3, F1, F2, F3
 from .scalar import cabs
@@ -16,7 +17,9 @@ _SHORT_RAMP = 1e-2  # |lambda| times a ramp piece's length below which modal sum
 
 
 @njit(types.void(C2, F1, B1), cache=True, nogil=True, error_model="numpy")
-def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
+def spectrum_check(
+    lam: NDArray[np.complex128], scale: NDArray[np.float64], bad: NDArray[np.bool_]
+) -> None:  # pragma: no cover - compiled
     """Flag spectra with a zero or a repeated eigenvalue (a Jordan block modal sums cannot represent).
 
     LAPACK returns such a block split by about sqrt(eps) with a modest condition number, so the test is
@@ -38,7 +41,13 @@ def spectrum_check(lam, scale, bad):  # pragma: no cover - compiled
 
 
 @njit(types.void(C2, F2, F3, F3, C3), cache=True, nogil=True, error_model="numpy")
-def modal_vectors(lam, mass, K, C, V):  # pragma: no cover - compiled
+def modal_vectors(
+    lam: NDArray[np.complex128],
+    mass: NDArray[np.float64],
+    K: NDArray[np.float64],
+    C: NDArray[np.float64],
+    V: NDArray[np.complex128],
+) -> None:  # pragma: no cover - compiled
     """Unit eigenvectors of the first-order form of each scenario, from its second-order form.
 
     Column i of ``V`` is ``[phi; lam_i phi]`` scaled to unit norm, with ``phi`` spanning the null space of
@@ -105,7 +114,9 @@ def modal_vectors(lam, mass, K, C, V):  # pragma: no cover - compiled
 
 
 @njit(types.void(C2, C3, C3, B1), cache=True, nogil=True, error_model="numpy")
-def modal_inverse(lam, V, Vinv, bad):  # pragma: no cover - compiled
+def modal_inverse(
+    lam: NDArray[np.complex128], V: NDArray[np.complex128], Vinv: NDArray[np.complex128], bad: NDArray[np.bool_]
+) -> None:  # pragma: no cover - compiled
     """``Vinv = V^-1`` through the real form ``W = V P^-1`` (LU with partial pivoting, real arithmetic).
 
     ``V``'s columns come as ``modal_vectors`` writes them: a real eigenvalue's vector is real and a
@@ -192,7 +203,15 @@ def modal_inverse(lam, V, Vinv, bad):  # pragma: no cover - compiled
 
 
 @njit(types.void(C3, F3, F2, types.float64, C3, C2, B1), cache=True, nogil=True, error_model="numpy")
-def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - compiled
+def modal_start(
+    Vinv: NDArray[np.complex128],
+    Bn: NDArray[np.float64],
+    z0: NDArray[np.float64],
+    cond_limit: float,
+    beta: NDArray[np.complex128],
+    q: NDArray[np.complex128],
+    bad: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
     """Modal load and initial-state coefficients ``beta = Vinv[:, n:] Bn``, ``q = Vinv z0``.
 
     A scenario whose Frobenius condition number ``sqrt(N) ||Vinv||_F`` (the eigenvectors have unit
@@ -253,29 +272,29 @@ def modal_start(Vinv, Bn, z0, cond_limit, beta, q, bad):  # pragma: no cover - c
     error_model="numpy",
 )
 def modal_piece(
-    lam,
-    V,
-    Vinv,
-    beta,
-    q,
-    nu,
-    g,
-    p0,
-    p1,
-    length,
-    scale,
-    poly,
-    advance,
-    base,
-    power,
-    cst_at,
-    lin_at,
-    mu,
-    coef,
-    cst,
-    lin,
-    bad,
-):  # pragma: no cover - compiled
+    lam: NDArray[np.complex128],
+    V: NDArray[np.complex128],
+    Vinv: NDArray[np.complex128],
+    beta: NDArray[np.complex128],
+    q: NDArray[np.complex128],
+    nu: NDArray[np.complex128],
+    g: NDArray[np.complex128],
+    p0: NDArray[np.float64],
+    p1: NDArray[np.float64],
+    length: NDArray[np.float64],
+    scale: NDArray[np.float64],
+    poly: bool,
+    advance: bool,
+    base: NDArray[np.int64],
+    power: NDArray[np.int64],
+    cst_at: NDArray[np.int64],
+    lin_at: NDArray[np.int64],
+    mu: NDArray[np.complex128],
+    coef: NDArray[np.complex128],
+    cst: NDArray[np.float64],
+    lin: NDArray[np.float64],
+    bad: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
     """One load piece of every scenario as exponential sums for :func:`search`, and the state at its end.
 
     On the piece the load is ``Re(sum_r g[:, r] e^{nu_r t}) + p0 + p1 t``; the state is

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from ..linalg.types import B1, B2, C2, C3, F1, F2, F3
 from .brackets import add_bracket, bracket_newton, dip_brackets, exp_sample, mark_steps, row_value
@@ -30,7 +31,15 @@ _SINGLE = 2.7  # radians of |mu| a search step where one mode is live (its deriv
     nogil=True,
     error_model="numpy",
 )
-def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
+def _above(
+    mu: NDArray[np.complex128],
+    amp: NDArray[np.float64],
+    K: int,
+    nch: int,
+    t: float,
+    need: NDArray[np.float64],
+    decay: NDArray[np.float64],
+) -> bool:  # pragma: no cover - compiled
     """Whether the envelope ``sum_k amp[c, k] e^{Re(mu_k) t}`` of some channel c reaches ``need[c]``."""
     for k in range(K):
         decay[k] = math.exp(mu[k].real * t)
@@ -61,7 +70,18 @@ def _above(mu, amp, K, nch, t, need, decay):  # pragma: no cover - compiled
     nogil=True,
     error_model="numpy",
 )
-def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, work):  # pragma: no cover - compiled
+def _segments(
+    mu: NDArray[np.complex128],
+    amp: NDArray[np.float64],
+    length: float,
+    spacing: float,
+    coarser: float,
+    split: float,
+    plain: bool,
+    seg_n: NDArray[np.float64],
+    seg_d: NDArray[np.float64],
+    work: NDArray[np.float64],
+) -> int:  # pragma: no cover - compiled
     """Piecewise-uniform search steps over [0, length]; returns the number of segments in ``seg_n``/``seg_d``.
 
     Within each segment the step follows the fastest live time scale ``|mu|`` (not only oscillation: a
@@ -165,29 +185,29 @@ def _segments(mu, amp, length, spacing, coarser, split, plain, seg_n, seg_d, wor
     error_model="numpy",
 )
 def search(
-    mu,
-    coef,
-    cst,
-    lin,
-    vrow,
-    drow,
-    srow,
-    start,
-    length,
-    want,
-    free,
-    first,
-    uniform,
-    grid,
-    horizon,
-    spacing,
-    coarser,
-    split,
-    max_search,
-    bv,
-    bt,
-    bad,
-):  # pragma: no cover - compiled
+    mu: NDArray[np.complex128],
+    coef: NDArray[np.complex128],
+    cst: NDArray[np.float64],
+    lin: NDArray[np.float64],
+    vrow: NDArray[np.int64],
+    drow: NDArray[np.int64],
+    srow: NDArray[np.int64],
+    start: NDArray[np.float64],
+    length: NDArray[np.float64],
+    want: NDArray[np.bool_],
+    free: bool,
+    first: NDArray[np.float64],
+    uniform: int,
+    grid: int,
+    horizon: NDArray[np.float64],
+    spacing: float,
+    coarser: float,
+    split: float,
+    max_search: float,
+    bv: NDArray[np.float64],
+    bt: NDArray[np.float64],
+    bad: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled
     """Raise the running extrema ``bv``/``bt`` (sign, scenario, channel) with one piece of each scenario.
 
     Row j of the piece is the function ``Re(sum_k coef[s, j, k] e^{mu[s, k] t}) + cst[s, j] + lin[s, j] t``
@@ -358,10 +378,10 @@ def search(
                 for i in range(1, n_oct + 1):
                     ET[i, k] = rexp(x * times[i])
                 r = rexp(x * (d_first / uniform))
-                c = 1.0
+                pw = 1.0
                 for i in range(n_oct + 1, F):
-                    c = c * r
-                    ET[i, k] = c
+                    pw = pw * r
+                    ET[i, k] = pw
                 continue
             ki = im[k]
             ET[0, ki] = 0.0

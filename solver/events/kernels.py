@@ -7,12 +7,20 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from ..linalg.types import B2, F1, F2, F3
 
 
 @njit(types.int64[::1](F2, F2, F2, F1, F1, B2), cache=True, nogil=True, error_model="numpy")
-def guard_scan(YY, absG, S, ts, tol, cand):  # pragma: no cover - compiled
+def guard_scan(
+    YY: NDArray[np.float64],
+    absG: NDArray[np.float64],
+    S: NDArray[np.float64],
+    ts: NDArray[np.float64],
+    tol: NDArray[np.float64],
+    cand: NDArray[np.bool_],
+) -> NDArray[np.int64]:  # pragma: no cover - compiled
     """Grid steps where a guard may cross its threshold; fills ``tol`` and ``cand``, returns the steps.
 
     ``YY`` holds the guards, then their rates, at the states ``S`` (rows) at times ``ts``. A guard's
@@ -49,7 +57,7 @@ def guard_scan(YY, absG, S, ts, tol, cand):  # pragma: no cover - compiled
 
 
 @njit(types.UniTuple(types.float64, 2)(F1, types.float64), cache=True, nogil=True, error_model="numpy")
-def _horner1(c, x):  # pragma: no cover - compiled
+def _horner1(c: NDArray[np.float64], x: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """Value and first derivative of the polynomial with coefficients ``c`` (highest degree first)."""
     f = 0.0
     df = 0.0
@@ -60,7 +68,7 @@ def _horner1(c, x):  # pragma: no cover - compiled
 
 
 @njit(types.UniTuple(types.float64, 2)(F1, types.float64), cache=True, nogil=True, error_model="numpy")
-def _horner12(c, x):  # pragma: no cover - compiled
+def _horner12(c: NDArray[np.float64], x: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """First and second derivatives of the polynomial with coefficients ``c`` (highest degree first)."""
     f = 0.0
     df = 0.0
@@ -78,7 +86,9 @@ def _horner12(c, x):  # pragma: no cover - compiled
     nogil=True,
     error_model="numpy",
 )
-def _poly_root(c, lo, hi, order, start):  # pragma: no cover - compiled
+def _poly_root(
+    c: NDArray[np.float64], lo: float, hi: float, order: int, start: float
+) -> float:  # pragma: no cover - compiled
     """Root in [lo, hi] of the polynomial (``order=0``, negative at ``lo``) or of its derivative (``order=1``,
     a maximum): safeguarded Newton to 1e-14 from ``start`` (the midpoint if outside)."""
     sign = 1.0 if order == 0 else -1.0
@@ -111,7 +121,7 @@ def _poly_root(c, lo, hi, order, start):  # pragma: no cover - compiled
     nogil=True,
     error_model="numpy",
 )
-def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
+def _secant(lo: float, hi: float, f_lo: float, f_hi: float) -> float:  # pragma: no cover - compiled
     """Where the chord through (lo, f_lo) and (hi, f_hi) crosses zero (the midpoint if it does not)."""
     d = f_hi - f_lo
     x = lo - f_lo * (hi - lo) / d if d != 0.0 else math.nan
@@ -125,7 +135,17 @@ def _secant(lo, hi, f_lo, f_hi):  # pragma: no cover - compiled
     nogil=True,
     error_model="numpy",
 )
-def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover - compiled
+def first_roots(
+    gk: NDArray[np.float64],
+    z: NDArray[np.float64],
+    ratio: float,
+    p: int,
+    gi: NDArray[np.int64],
+    tol: NDArray[np.float64],
+    width: float,
+    spow: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled
     """Earliest ``tau`` in (0, width] where guards ``gi`` exceed ``tol`` (NaN if none), from the exact series.
 
     ``gk[k]`` are the guards times ``(A w)^k / k!``; with ``ratio = width / w`` the guard's polynomial in
@@ -183,7 +203,13 @@ def first_roots(gk, z, ratio, p, gi, tol, width, spow, out):  # pragma: no cover
 
 
 @njit(F1(F2, F2, F2, F2, F1), cache=True, nogil=True, error_model="numpy")
-def leading_sign(G, absG, A, absA, z):  # pragma: no cover - compiled
+def leading_sign(
+    G: NDArray[np.float64],
+    absG: NDArray[np.float64],
+    A: NDArray[np.float64],
+    absA: NDArray[np.float64],
+    z: NDArray[np.float64],
+) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """Sign of every guard row of ``G`` just after the instant of state ``z``: of its first derivative
     ``G A^k z`` (k < 4) that stands out of rounding (1e-12 of ``|G| |A|^k |z|``); 0 if none does."""
     ng, Na = G.shape
@@ -214,7 +240,7 @@ def leading_sign(G, absG, A, absA, z):  # pragma: no cover - compiled
 
 
 @njit(types.UniTuple(types.float64, 2)(F2, types.int64), cache=True, nogil=True, error_model="numpy")
-def gershgorin(A, n):  # pragma: no cover - compiled
+def gershgorin(A: NDArray[np.float64], n: int) -> tuple[float, float]:  # pragma: no cover - compiled
     """(bound on the spectral radius, on the largest frequency) of ``A`` on ``[x, v, w, 1]`` with ``n`` bodies.
 
     Gershgorin on the acceleration block: ``|omega|^2`` is at most a row sum of ``|M^-1 K|`` and a decay
@@ -240,7 +266,9 @@ def gershgorin(A, n):  # pragma: no cover - compiled
 
 
 @njit(types.Tuple((F3, F3))(F3, F1, F2), cache=True, nogil=True, error_model="numpy")
-def series_terms(P, f, G):  # pragma: no cover - compiled
+def series_terms(
+    P: NDArray[np.float64], f: NDArray[np.float64], G: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """Taylor terms ``(A w)^k / k!`` of ``A = [[L, f / w], [0, 0]]`` from those of ``L w`` (``P``), and ``G``
     times them.
 
@@ -260,7 +288,9 @@ def series_terms(P, f, G):  # pragma: no cover - compiled
 
 
 @njit(types.UniTuple(F2, 3)(F2, F2), cache=True, nogil=True, error_model="numpy")
-def guard_tables(A, G):  # pragma: no cover - compiled
+def guard_tables(
+    A: NDArray[np.float64], G: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """``|A|``, ``|G|`` and the guards with their rates as columns, ``[G; G A]^T`` (C order)."""
     ng = G.shape[0]
     GA = np.dot(G, A)
@@ -273,7 +303,9 @@ def guard_tables(A, G):  # pragma: no cover - compiled
 
 
 @njit(F2(types.int64[::1], F2, F2, F2), cache=True, nogil=True, error_model="numpy")
-def guard_matrix(js, coef, D, force):  # pragma: no cover - compiled
+def guard_matrix(
+    js: NDArray[np.int64], coef: NDArray[np.float64], D: NDArray[np.float64], force: NDArray[np.float64]
+) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """Guard rows ``p d + r d' + s 1 + f F`` on ``[x, v, w, 1]``: row i of element ``js[i]`` with
     ``coef[i] = (p, r, s, f)``, deformations ``D`` (elements by bodies) and element force rows ``force``."""
     ng = js.shape[0]
@@ -294,7 +326,14 @@ def guard_matrix(js, coef, D, force):  # pragma: no cover - compiled
 
 
 @njit(types.UniTuple(F2, 3)(F2, F2, F1, types.int64[::1], F2, F2), cache=True, nogil=True, error_model="numpy")
-def linear_system(bc, D, minv, load_body, exG, S):  # pragma: no cover - compiled
+def linear_system(
+    bc: NDArray[np.float64],
+    D: NDArray[np.float64],
+    minv: NDArray[np.float64],
+    load_body: NDArray[np.int64],
+    exG: NDArray[np.float64],
+    S: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """State matrix on ``[x, v, w, 1]`` (affine column zero), element force rows and body forces ``Fz``.
 
     Element j's force is ``bc[j, 0] d_j + bc[j, 1] d_j'`` with ``d = D x``; load l acts on body

@@ -7,12 +7,13 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from .types import B1, C2, F1, F2, F3
 
 
 @njit(types.Tuple((F2, F1))(F2), cache=True, nogil=True)
-def balance(A):  # pragma: no cover - compiled
+def balance(A: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:  # pragma: no cover - compiled
     """``(D^-1 A D, diag D)`` with D a diagonal of powers of two evening out row and column norms (LAPACK gebal).
 
     An exact similarity: the exponential of the balanced matrix, scaled back, is that of A with far
@@ -61,7 +62,9 @@ def balance(A):  # pragma: no cover - compiled
 
 # Numerical Recipes' hqr as one compiled loop (its deflation and shifts share state across iterations)
 @njit(types.boolean(F2, types.float64[::1], types.float64[::1]), cache=True, nogil=True, error_model="numpy")
-def _hqr(a, wr, wi):  # pragma: no cover - compiled
+def _hqr(
+    a: NDArray[np.float64], wr: NDArray[np.float64], wi: NDArray[np.float64]
+) -> bool:  # pragma: no cover - compiled
     """Eigenvalues of the upper Hessenberg matrix ``a[1:, 1:]`` (1-based, destroyed) into ``wr``/``wi`` by the
     Francis double-shift QR algorithm (Numerical Recipes ``hqr``, exceptional shifts after 10 and 20
     iterations); a complex pair is stored with its positive imaginary part first. False if an
@@ -190,7 +193,9 @@ def _hqr(a, wr, wi):  # pragma: no cover - compiled
 
 
 @njit(types.void(F3, C2, B1), cache=True, nogil=True, error_model="numpy")
-def eigenvalues(A, lam, bad):  # pragma: no cover - compiled
+def eigenvalues(
+    A: NDArray[np.float64], lam: NDArray[np.complex128], bad: NDArray[np.bool_]
+) -> None:  # pragma: no cover - compiled
     """Eigenvalues of each ``A[s]``: balancing (``balance``), reduction to Hessenberg form by stabilised
     elementary similarities (Numerical Recipes ``elmhes``) and double-shift QR (``_hqr``); ``bad[s]`` where
     the QR iteration does not converge. For the 8 x 8 matrices of a four-body model this is about a

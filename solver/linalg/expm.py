@@ -7,12 +7,13 @@ import math
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from .types import F2
 
 
 @njit(types.void(F2, F2), cache=True, nogil=True)
-def doubling(step, out):  # pragma: no cover - compiled
+def doubling(step: NDArray[np.float64], out: NDArray[np.float64]) -> None:  # pragma: no cover - compiled
     """Fill rows ``out[k] = out[0] @ step**k`` in O(log k) matrix products (``step`` is the transposed propagator)."""
     count = out.shape[0]
     filled = 1
@@ -47,7 +48,7 @@ _THETA13 = 5.371920351148152
 
 
 @njit(types.float64(F2), cache=True, nogil=True)
-def _norm1(A):  # pragma: no cover - compiled
+def _norm1(A: NDArray[np.float64]) -> float:  # pragma: no cover - compiled
     """Largest column sum of absolute values."""
     out = 0.0
     for j in range(A.shape[1]):
@@ -59,7 +60,7 @@ def _norm1(A):  # pragma: no cover - compiled
 
 
 @njit(F2(F2), cache=True, nogil=True)
-def expm(A):  # pragma: no cover - compiled
+def expm(A: NDArray[np.float64]) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """Matrix exponential: Pade [13/13] with scaling and squaring (Higham 2005).
 
     Degree 13 after scaling to 1-norm <= theta_13 has a backward error below the unit roundoff for
@@ -85,7 +86,7 @@ def expm(A):  # pragma: no cover - compiled
 
 
 @njit(F2(F2, types.float64), cache=True, nogil=True)
-def exo_exp(S, tau):  # pragma: no cover - compiled
+def exo_exp(S: NDArray[np.float64], tau: float) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """``expm(S tau)`` of an exosystem: 2x2 blocks ``[[0, a], [b, 0]]`` (a ramp or a rotation), in closed form."""
     q = S.shape[0]
     out = np.zeros((q, q))

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, types
+from numpy.typing import NDArray
 
 from .types import F1, F2, F3
 
 
 @njit(F3(F2, types.int64), cache=True, nogil=True, error_model="numpy")
-def scaled_powers(A, count):  # pragma: no cover - compiled
+def scaled_powers(A: NDArray[np.float64], count: int) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """``A^k / k!`` for k < count, each from the previous one (the terms of ``expm(A)``'s series)."""
     n = A.shape[0]
     out = np.empty((count, n, n))
@@ -22,7 +23,9 @@ def scaled_powers(A, count):  # pragma: no cover - compiled
 
 
 @njit(F1(F3, types.int64, types.float64, F1), cache=True, nogil=True, error_model="numpy")
-def taylor_apply(ak, p, r, z):  # pragma: no cover - compiled
+def taylor_apply(
+    ak: NDArray[np.float64], p: int, r: float, z: NDArray[np.float64]
+) -> NDArray[np.float64]:  # pragma: no cover - compiled
     """``sum_k r^k ak[k] z`` for k = 0..p, by Horner's rule in ``r``."""
     Na = z.shape[0]
     out = np.dot(ak[p], z)
