@@ -38,3 +38,4 @@ bench: $(VENV)/.installed-dev
 
 clean:
 	rm -rf $(VENV) var .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	find solver -name __pycache__ -type d -prune -exec rm -rf {} +

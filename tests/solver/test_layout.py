@@ -108,6 +108,51 @@ def test_long_functions_state_why(path):
                 f"{node.name} ({n_lines} lines, {n_args} arguments) needs a one-line reason above it")
 
 
+def kernels(path: Path) -> dict[str, int]:
+    """The numba kernels a file defines, with their first lines (numba names its cache files by them)."""
+    out = {}
+    for node in ast.parse(path.read_text()).body:
+        if isinstance(node, ast.FunctionDef):
+            for d in node.decorator_list:
+                f = d.func if isinstance(d, ast.Call) else d
+                if isinstance(f, ast.Name) and f.id == "njit":
+                    out[node.name] = min([x.lineno for x in node.decorator_list] + [node.lineno])
+    return out
+
+
+def kernel_sources(name: str) -> set[str]:
+    """The modules whose kernels the kernels of ``name`` may call, directly or through others."""
+    found: set[str] = set()
+    todo = [name]
+    while todo:
+        path = MODULES[todo.pop()]
+        package = module_name(path) if path.name == "__init__.py" else module_name(path).rpartition(".")[0]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, ast.ImportFrom) or not node.level:
+                continue
+            anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+            target = ".".join([*anchor, *([node.module] if node.module else [])])
+            names = {a.name for a in node.names}
+            if target in MODULES and target not in found and names & set(kernels(MODULES[target])):
+                found.add(target)
+                todo.append(target)
+    return found
+
+
+@pytest.mark.parametrize("name", sorted(n for n, p in MODULES.items() if kernels(p)))
+def test_numba_caches_are_not_stale(name):
+    """numba 0.68 does not invalidate a cached kernel when a kernel it calls from another file changes."""
+    path = MODULES[name]
+    caches = [c for k, line in kernels(path).items()
+              for c in (path.parent / "__pycache__").glob(f"{path.stem}.{k}-{line}.*.nbi")]
+    sources = [MODULES[m] for m in kernel_sources(name)]
+    if caches and sources:
+        newest = max(sources, key=lambda p: p.stat().st_mtime)
+        assert min(c.stat().st_mtime for c in caches) >= newest.stat().st_mtime, (
+            f"the numba cache of {name} is older than {newest.relative_to(ROOT.parent)}, whose kernels it calls: "
+            "remove solver/**/__pycache__ and import solver again")
+
+
 def test_public_names():
     assert sorted(solver.__all__) == sorted(set(solver.__all__))
     for name in solver.__all__:
