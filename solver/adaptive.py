@@ -18,7 +18,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .laws import ELASTIC, LOCKED, OPEN, PLASTIC, STATE_NAMES, UNLOADING, Contact, ElasticPlastic, NonlinearModel
+from .laws import (
+    ELASTIC,
+    LOCKED,
+    OPEN,
+    PLASTIC,
+    STATE_NAMES,
+    UNLOADING,
+    AnyElement,
+    Contact,
+    ElasticPlastic,
+    NonlinearModel,
+)
 from .linear import grid_size
 from .model import Element
 from .pulses import Segment
@@ -76,7 +87,6 @@ class _Mode:
     clip: bool = False
 
 
-AnyElement = Element | ElasticPlastic | Contact
 #: A switching condition ``alpha d + beta d' + gamma + mu lambda > 0`` of one element (``lambda`` its force
 #: while locked) and the transition it triggers.
 Guard = tuple[str, float, float, float, float]

@@ -61,6 +61,8 @@ def simulate(
     ------
     ValueError
         On invalid times or a grid larger than ``max_samples``.
+    TypeError
+        For a model of another type.
 
     Examples
     --------

@@ -111,6 +111,7 @@ class ElasticPlastic:
 
     @property
     def rigid_unloading(self) -> bool:
+        """True when the element locks instead of unloading elastically."""
         return math.isinf(self.unloading_stiffness)
 
     def segment(self, deformation: float) -> int:
@@ -215,10 +216,12 @@ class NonlinearModel(Network):
 
     @property
     def is_linear(self) -> bool:
+        """True when every element is linear."""
         return all(isinstance(e, Element) for e in self.elements)
 
 
 def _max_rate(e: AnyElement) -> float:
+    """The element's largest spring rate [N/m] (its stiffest branch)."""
     if isinstance(e, ElasticPlastic):
         return max(e.slopes) if e.rigid_unloading else e.unloading_stiffness
     return float(e.stiffness)

@@ -44,9 +44,11 @@ class Piece:
 
     @property
     def length(self) -> float:
+        """``end - start`` [s]."""
         return self.end - self.start
 
     def phi(self, tau: float) -> Array:
+        """``expm(A tau)``, through a balanced similarity, with the exosystem block in closed form."""
         # a diagonal similarity by powers of two (exact) evens out the units of x and v; the exponential
         # of a stiff model keeps far more digits that way
         if self.balanced is None:

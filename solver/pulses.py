@@ -46,6 +46,7 @@ class Segment:
 
 
 def _eval_terms(terms: Sequence[Term], s: Array, order: int) -> Array:
+    """The terms' ``order``-th derivative at local times ``s``."""
     out = np.zeros_like(s)
     for tm in terms:
         if tm.kind == "poly":
@@ -126,6 +127,7 @@ class ModalPiece:
 
 
 def _check(peak_force: float, duration: float) -> tuple[float, float]:
+    """Peak force and duration as floats, checked finite (and the duration > 0)."""
     F, T = float(peak_force), float(duration)
     if not math.isfinite(F):
         raise ValueError(f"peak_force must be finite, got {peak_force!r}")

@@ -83,6 +83,7 @@ def butterworth_lowpass(corner_hz: float, dt: float, name: str) -> tuple[Array, 
 
 
 def _check_cfc(cfc: object, constants: str) -> tuple[float, float]:
+    """A checked CFC class and the corner constant of ``constants``."""
     c = checked_scalar("cfc", cfc, positive=True)
     if constants not in CORNER_CONSTANTS:
         raise ValueError(f"constants must be one of {sorted(CORNER_CONSTANTS)}, got {constants!r}")

@@ -60,6 +60,7 @@ class BatchPeaks:
     method: NDArray[np.str_]
 
     def column(self, channel: str) -> int:
+        """Column index of a channel."""
         return self.channels.index(channel)
 
 
@@ -74,6 +75,7 @@ def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[ModalPiece]
 
 
 def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) -> Array:
+    """One row per scenario (or one shared) of a parameter, checked; ``default`` where it is None."""
     if value is None:
         return default[None, :]
     arr = np.asarray(value, dtype=float)

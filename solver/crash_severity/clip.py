@@ -55,6 +55,7 @@ class _Level:
             return np.where(self.full, self.h, np.where(self.part, self.h * frac, 0.0))
 
     def slopes(self) -> Array:
+        """Rate of change of each cell's covered length with the level."""
         with np.errstate(all="ignore"):
             return np.where(self.part, -self.h / (self.hi - self.lo), 0.0)
 

@@ -80,9 +80,11 @@ class Kinematics:
             self.beta = np.where(self.h > 0, np.diff(self.a) / self.h, 0.0)
 
     def v_at(self, k: IntArray, s: Array) -> Array:
+        """Velocity at offsets ``s`` into cells ``k``."""
         return self.v[k] + self.a[k] * s + 0.5 * self.beta[k] * s * s
 
     def x_at(self, k: IntArray, s: Array) -> Array:
+        """Displacement at offsets ``s`` into cells ``k``."""
         return self.x[k] + self.v[k] * s + 0.5 * self.a[k] * s * s + self.beta[k] * s**3 / 6
 
     def a_zeros(self) -> tuple[IntArray, Array]:

@@ -47,6 +47,7 @@ class System:
     _spectrum: tuple[float, float] | None = None
 
     def _spec(self) -> tuple[float, float]:
+        """(spectral radius bound, largest frequency bound), shared by the systems of one linear part."""
         if self._spectrum is None and self.lin is not None and self.lin.spectrum is not None:
             self._spectrum = self.lin.spectrum
         if self._spectrum is None:
@@ -77,14 +78,17 @@ class System:
 
     @functools.cached_property
     def _tables(self) -> tuple[Array, Array, Array]:
+        """``|A|``, ``|G|`` and the guards with their rates as columns."""
         return guard_tables(np.ascontiguousarray(self.A), np.ascontiguousarray(self.guards))
 
     @property
     def abs_A(self) -> Array:
+        """Entrywise ``|A|``."""
         return self._tables[0]
 
     @property
     def abs_guards(self) -> Array:
+        """Entrywise ``|guards|``."""
         return self._tables[1]
 
     @property
