@@ -28,27 +28,20 @@ Modules, by concern:
 
 from .adaptive import AdaptiveResult, simulate_adaptive
 from .batch import BATCH_PULSES, BatchPeaks, batch_peaks
-from .crash_severity import (
+from .crash_severity.asi import (
     ASI,
     ASI_CLASSES,
     ASI_FILTER_HZ,
     ASI_LIMITS,
     ASI_METHODS,
     G0,
-    HIC,
-    OLC,
-    SEVERITY_KEYS,
-    Clip,
-    SeverityMetric,
-    SeverityResult,
     acceleration_severity_index,
-    clip,
-    forward_pulse,
-    hic,
-    hic_reference,
-    occupant_load_criterion,
-    severity,
 )
+from .crash_severity.clip import Clip, clip
+from .crash_severity.hic import HIC, hic, hic_reference
+from .crash_severity.kinematics import forward_pulse
+from .crash_severity.olc import OLC, occupant_load_criterion
+from .crash_severity.report import SEVERITY_KEYS, SeverityMetric, SeverityResult, severity
 from .dispatch import simulate
 from .laws import STATE_NAMES, Contact, ElasticPlastic, NonlinearModel
 from .modal import ModalResult, modal_analysis

@@ -25,7 +25,7 @@ from ..pulses import SHAPES, ModalPiece, make_pulse
 from ..results import BODY_QUANTITIES
 from .layout import RowLayout, row_layout
 from .modal import modal_inverse, modal_piece, modal_start, modal_vectors, spectrum_check
-from .search import search
+from .search import search as search_kernel
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -298,9 +298,10 @@ def _search_piece(
     # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
     # first step is like any later one
     free = R == 0 and not poly
-    search(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, np.ascontiguousarray(pc.start, dtype=float), length,
-           want, free, _NO_POINTS if free else _OCTAVE_POINTS, 1 if free else _START - 1, rows.grid, _HORIZON,
-           _SPACING, _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, md.bad)  # fmt: skip
+    start = np.ascontiguousarray(pc.start, dtype=float)
+    search_kernel(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, start, length, want, free,
+                  _NO_POINTS if free else _OCTAVE_POINTS, 1 if free else _START - 1, rows.grid, _HORIZON, _SPACING,
+                  _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, md.bad)  # fmt: skip
 
 
 def _modal_peaks(

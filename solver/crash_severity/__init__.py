@@ -26,34 +26,3 @@ The solver's own bodies are positive rearward (the direction of the applied forc
 forward acceleration is ``-acceleration`` and its impact speed ``-velocity[0]``; :func:`forward_pulse`
 makes that mapping.
 """
-
-from __future__ import annotations
-
-from .asi import ASI, ASI_CLASSES, ASI_FILTER_HZ, ASI_LIMITS, ASI_METHODS, G0, acceleration_severity_index
-from .clip import Clip, clip
-from .hic import HIC, hic, hic_reference
-from .kinematics import forward_pulse
-from .olc import OLC, occupant_load_criterion
-from .report import SEVERITY_KEYS, SeverityMetric, SeverityResult, severity
-
-__all__ = [
-    "ASI",
-    "ASI_CLASSES",
-    "ASI_FILTER_HZ",
-    "ASI_LIMITS",
-    "ASI_METHODS",
-    "G0",
-    "HIC",
-    "OLC",
-    "SEVERITY_KEYS",
-    "Clip",
-    "SeverityMetric",
-    "SeverityResult",
-    "acceleration_severity_index",
-    "clip",
-    "forward_pulse",
-    "hic",
-    "hic_reference",
-    "occupant_load_criterion",
-    "severity",
-]

@@ -22,15 +22,15 @@ from ..laws import STATE_NAMES, NonlinearModel
 from ..linear import grid_size
 from ..results import Analysis, HybridResult
 from .config import Config, initial_config, transition
-from .energy import energy
-from .impact import impact
-from .peaks import extrema, peaks
+from .energy import energy_history
+from .impact import impact_metrics
+from .peaks import result_extrema, result_peaks
 from .phases import Phase, run_phase, settle
 from .system import System
 
 Event = tuple[float, str, str, str]  # time, element, state before, state after
 
-ANALYSIS = Analysis(peaks=peaks, energy=energy, extrema=extrema, impact=impact)
+ANALYSIS = Analysis(peaks=result_peaks, energy=energy_history, extrema=result_extrema, impact=impact_metrics)
 
 
 def _changes(model: NonlinearModel, t: float, before: Config, after: Config, events: list[Event]) -> None:

@@ -89,7 +89,7 @@ def _step_integrals(ph: Phase, Al: Array, Be: Array, Ga: Array) -> tuple[Array, 
     return ts, per
 
 
-def energy(res: HybridResult) -> EnergyHistory:
+def energy_history(res: HybridResult) -> EnergyHistory:
     """Energy terms on the grid: kinetic and recoverable at the samples, damper, plastic and load work integrated."""
     model = res.model
     n, m, nl = len(model.bodies), len(model.elements), len(model.loads)

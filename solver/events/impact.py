@@ -44,7 +44,7 @@ def _minimum(res: HybridResult, i: int) -> Extremum:
     return best
 
 
-def impact(res: HybridResult) -> ImpactMetrics | None:
+def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
     """The barrier-impact metrics of the reference body, or None without a barrier or contact."""
     model = res.model
     bar = model.barrier_elements

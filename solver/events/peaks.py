@@ -13,7 +13,7 @@ from ..laws import ELASTIC, PLASTIC, ElasticPlastic
 from ..results import ExtremaPair, HybridResult, Peaks
 
 
-def extrema(res: HybridResult, channels: Sequence[str] | None = None) -> ExtremaPair:
+def result_extrema(res: HybridResult, channels: Sequence[str] | None = None) -> ExtremaPair:
     """Exact maxima and minima of the given channels (default all)."""
     names = res.channel_names
     rows = np.arange(len(names)) if channels is None else np.array([names.index(c) for c in channels])
@@ -28,11 +28,11 @@ def extrema(res: HybridResult, channels: Sequence[str] | None = None) -> Extrema
     )
 
 
-def peaks(res: HybridResult) -> Peaks:
+def result_peaks(res: HybridResult) -> Peaks:
     """Exact extrema of every channel, settling times, absorbed, dissipated and plastic energy, permanent sets."""
     if not res.success:
         raise ValueError("no peaks for a failed simulation")
-    hi, lo = extrema(res)
+    hi, lo = result_extrema(res)
     en = res.energy
     last = res.phases[-1].config
     pset: dict[str, float] = {}

@@ -153,6 +153,13 @@ def test_numba_caches_are_not_stale(name):
             "remove solver/**/__pycache__ and import solver again")
 
 
+@pytest.mark.parametrize("name", sorted(n for n, p in MODULES.items() if "." in n and p.name != "__init__.py"))
+def test_no_package_name_hides_a_module(name):
+    """``package.module`` is the module: the package binds no other object under a submodule's name."""
+    package, _, attr = name.rpartition(".")
+    assert getattr(importlib.import_module(package), attr) is importlib.import_module(name)
+
+
 def test_public_names():
     assert sorted(solver.__all__) == sorted(set(solver.__all__))
     for name in solver.__all__:
