@@ -24,7 +24,7 @@ from solver import (
     paper_model,
     simulate,
 )
-from solver._batch import _scenario
+from solver.batch import _scenario
 
 from ..accuracy import BATCH, ENERGY, SINGLE_RUN, assert_close_to_scale, assert_not_above, assert_not_below
 

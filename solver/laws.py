@@ -1,4 +1,5 @@
-"""Piecewise-linear element laws (crush, contact) and the network that carries them."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Piecewise-linear element laws (crush, contact), their state codes, and the network that carries them."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._model import BARRIER, Body, Element, Load, Network, _finite, check_ends, deformation_map
+from .model import BARRIER, Body, Element, Load, Network, check_ends, deformation_map, finite
 
 Array = NDArray[np.float64]
 
@@ -66,17 +67,17 @@ class ElasticPlastic:
     def __post_init__(self) -> None:
         check_ends(self.name, self.front, self.rear)
         nm = self.name
-        object.__setattr__(self, "damping", _finite(f"{nm}.damping", self.damping, nonnegative=True))
+        object.__setattr__(self, "damping", finite(f"{nm}.damping", self.damping, nonnegative=True))
         if (self.curve is None) == (self.stiffness is None):
             raise ValueError(f"element {nm!r}: give either stiffness (bilinear) or curve")
         if self.curve is None:
             assert self.stiffness is not None
-            k = _finite(f"{nm}.stiffness", self.stiffness, positive=True)
-            kh = _finite(f"{nm}.hardening_stiffness", self.hardening_stiffness, nonnegative=True)
+            k = finite(f"{nm}.stiffness", self.stiffness, positive=True)
+            kh = finite(f"{nm}.hardening_stiffness", self.hardening_stiffness, nonnegative=True)
             if self.yield_force is None:
                 d, f, s = [0.0], [0.0], [k]
             else:
-                fy = _finite(f"{nm}.yield_force", self.yield_force, positive=True)
+                fy = finite(f"{nm}.yield_force", self.yield_force, positive=True)
                 d, f, s = [0.0, fy / k], [0.0, fy], [k, kh]
         else:
             pts = np.asarray(self.curve, dtype=float)
@@ -90,16 +91,19 @@ class ElasticPlastic:
                 raise ValueError(f"element {nm!r}: curve forces must be >= 0 (no tension)")
             slopes = np.diff(pts[:, 1]) / np.diff(pts[:, 0])
             if pts[0, 1] > 0 and not math.isinf(float(self.unloading_stiffness)):
-                raise ValueError(f"element {nm!r}: a curve that starts at a force > 0 (rigid onset) needs rigid "
-                                 "unloading (unloading_stiffness = inf)")
+                raise ValueError(
+                    f"element {nm!r}: a curve that starts at a force > 0 (rigid onset) needs rigid "
+                    "unloading (unloading_stiffness = inf)"
+                )
             if slopes[-1] < 0:
                 raise ValueError(f"element {nm!r}: the last curve segment must not soften (it extends forever)")
             d, f, s = pts[:-1, 0].tolist(), pts[:-1, 1].tolist(), slopes.tolist()
             object.__setattr__(self, "curve", tuple((float(a), float(b)) for a, b in pts))
         ku = float(self.unloading_stiffness)
         if math.isnan(ku) or ku < max(s) or ku <= 0:
-            raise ValueError(f"element {nm!r}: unloading_stiffness must be >= every loading slope "
-                             f"({max(s):g} N/m), got {ku!r}")
+            raise ValueError(
+                f"element {nm!r}: unloading_stiffness must be >= every loading slope ({max(s):g} N/m), got {ku!r}"
+            )
         object.__setattr__(self, "unloading_stiffness", ku)
         object.__setattr__(self, "points", tuple(d))
         object.__setattr__(self, "forces", tuple(f))
@@ -107,6 +111,7 @@ class ElasticPlastic:
 
     @property
     def rigid_unloading(self) -> bool:
+        """True when the element locks instead of unloading elastically."""
         return math.isinf(self.unloading_stiffness)
 
     def segment(self, deformation: float) -> int:
@@ -153,9 +158,9 @@ class Contact:
 
     def __post_init__(self) -> None:
         check_ends(self.name, self.front, self.rear)
-        object.__setattr__(self, "stiffness", _finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
-        object.__setattr__(self, "damping", _finite(f"{self.name}.damping", self.damping, nonnegative=True))
-        object.__setattr__(self, "gap", _finite(f"{self.name}.gap", self.gap, nonnegative=True))
+        object.__setattr__(self, "stiffness", finite(f"{self.name}.stiffness", self.stiffness, nonnegative=True))
+        object.__setattr__(self, "damping", finite(f"{self.name}.damping", self.damping, nonnegative=True))
+        object.__setattr__(self, "gap", finite(f"{self.name}.gap", self.gap, nonnegative=True))
 
 
 AnyElement = Element | ElasticPlastic | Contact
@@ -211,10 +216,12 @@ class NonlinearModel(Network):
 
     @property
     def is_linear(self) -> bool:
+        """True when every element is linear."""
         return all(isinstance(e, Element) for e in self.elements)
 
 
 def _max_rate(e: AnyElement) -> float:
+    """The element's largest spring rate [N/m] (its stiffest branch)."""
     if isinstance(e, ElasticPlastic):
         return max(e.slopes) if e.rigid_unloading else e.unloading_stiffness
     return float(e.stiffness)

@@ -1,4 +1,5 @@
-"""Natural frequencies, damping ratios and mode shapes."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""Modal analysis of a linear model: natural frequencies, damping ratios, mode shapes and poles."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from ._model import LinearModel
+from .model import LinearModel
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,11 @@ def modal_analysis(model: LinearModel) -> ModalResult:
     with np.errstate(divide="ignore", invalid="ignore"):
         pz = np.where(mag > 0, -poles.real / mag, 0.0)
     return ModalResult(
-        frequencies_hz=w / (2 * np.pi), damping_ratios=zeta, mode_shapes=phi, poles=poles,
-        pole_frequencies_hz=mag / (2 * np.pi), pole_damping_ratios=pz, body_names=model.body_names,
+        frequencies_hz=w / (2 * np.pi),
+        damping_ratios=zeta,
+        mode_shapes=phi,
+        poles=poles,
+        pole_frequencies_hz=mag / (2 * np.pi),
+        pole_damping_ratios=pz,
+        body_names=model.body_names,
     )

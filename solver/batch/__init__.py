@@ -1,4 +1,13 @@
-"""Vectorised peaks of many scenarios sharing one topology (modal exponential sums)."""
+# SPDX-License-Identifier: BSD-3-Clause
+"""The batch evaluator: exact body peaks of many scenarios sharing one topology, by modal exponential sums.
+
+- ``modal``: the compiled modal decomposition (eigenvectors, their inverse, modal coefficients of each piece);
+- ``search``, ``brackets``, ``scalar``: the compiled search for every channel's extrema;
+- ``layout``: which modal functions the search evaluates per channel.
+
+Eigenvalues come from :mod:`solver.linalg.eigen`; a scenario the modal path cannot represent falls back to the
+exact linear solver.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +18,18 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import eigenvalues, modal_inverse, modal_piece, modal_start, modal_vectors, search, spectrum_check
-from ._model import Body, LinearModel, Load
-from ._pulses import Pulse, make_pulse
-from ._simulate import BODY_QUANTITIES, simulate
+from ..linalg.eigen import eigenvalues
+from ..linear import simulate_linear
+from ..model import Body, LinearModel, Load
+from ..pulses import SHAPES, ModalPiece, make_pulse
+from ..results import BODY_QUANTITIES
+from .layout import RowLayout, row_layout
+from .modal import modal_inverse, modal_piece, modal_start, modal_vectors, spectrum_check
+from .search import search as search_kernel
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
-BATCH_PULSES = ("half_sine", "haversine", "triangular", "rectangular")
+BATCH_PULSES = tuple(SHAPES)
 _COND_LIMIT = 1e6
 _MAX_SEARCH = 8192
 
@@ -47,47 +60,22 @@ class BatchPeaks:
     method: NDArray[np.str_]
 
     def column(self, channel: str) -> int:
+        """Column index of a channel."""
         return self.channels.index(channel)
 
 
-@dataclass
-class _Piece:
-    start: Array  # (S,)
-    length: Array  # (S,)
-    nu: CArray  # (S, R)
-    g: CArray  # (S, L, R)
-    p0: Array  # (S, L)
-    p1: Array  # (S, L)
-
-
-def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[_Piece]:
+def _pulse_pieces(kind: str, F: Array, T: Array, end: float) -> list[ModalPiece]:
+    """The pulse's pieces (its batch form, :meth:`solver.pulses.Shaped.batch_pieces`) and the free piece after it."""
+    if kind not in BATCH_PULSES:
+        raise ValueError(f"batch evaluation supports pulses {BATCH_PULSES}, not {kind!r}")
     S, L = F.shape
     z = np.zeros((S, L))
-    nor = np.zeros((S, 0), complex)
-    gor = np.zeros((S, L, 0), complex)
-    zero = np.zeros(S)
-    w = math.pi / T
-    if kind == "half_sine":
-        nu = np.stack([1j * w, -1j * w], axis=1)
-        g = np.stack([-0.5j * F, 0.5j * F], axis=2)
-        pieces = [_Piece(zero, T, nu, g, z, z)]
-    elif kind == "haversine":
-        nu = np.stack([2j * w, -2j * w], axis=1)
-        g = np.stack([-0.25 * F, -0.25 * F], axis=2).astype(complex)
-        pieces = [_Piece(zero, T, nu, g, 0.5 * F, z)]
-    elif kind == "triangular":
-        half = T / 2
-        slope = F / half[:, None]
-        pieces = [_Piece(zero, half, nor, gor, z, slope), _Piece(half, half, nor, gor, F, -slope)]
-    elif kind == "rectangular":
-        pieces = [_Piece(zero, T, nor, gor, F, z)]
-    else:
-        raise ValueError(f"batch evaluation supports pulses {BATCH_PULSES}, not {kind!r}")
-    pieces.append(_Piece(T, end - T, nor, gor, z, z))
-    return pieces
+    free = ModalPiece(T, end - T, np.zeros((S, 0), complex), np.zeros((S, L, 0), complex), z, z)
+    return [*SHAPES[kind].batch_pieces(F, T), free]
 
 
 def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) -> Array:
+    """One row per scenario (or one shared) of a parameter, checked; ``default`` where it is None."""
     if value is None:
         return default[None, :]
     arr = np.asarray(value, dtype=float)
@@ -103,11 +91,21 @@ def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) ->
     return arr
 
 
-def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffness: ArrayLike | None = None,
-                damping: ArrayLike | None = None, initial_displacement: ArrayLike | None = None,
-                initial_velocity: ArrayLike | None = None, peak_force: ArrayLike | None = None,
-                duration: ArrayLike | None = None, end_time: float = 2.0,
-                channels: Sequence[str] | None = None, extrema: Sequence[str] | None = None) -> BatchPeaks:
+# the public API: one keyword-only argument per varied quantity
+def batch_peaks(
+    model: LinearModel,
+    *,
+    masses: ArrayLike | None = None,
+    stiffness: ArrayLike | None = None,
+    damping: ArrayLike | None = None,
+    initial_displacement: ArrayLike | None = None,
+    initial_velocity: ArrayLike | None = None,
+    peak_force: ArrayLike | None = None,
+    duration: ArrayLike | None = None,
+    end_time: float = 2.0,
+    channels: Sequence[str] | None = None,
+    extrema: Sequence[str] | None = None,
+) -> BatchPeaks:
     """Exact body peaks of many variants of ``model`` in one vectorised evaluation.
 
     Every argument is an array with one row per scenario (or one row shared by all);
@@ -170,8 +168,10 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     }
     rows = [_as_2d(k, v, d, None).shape[0] for k, (v, d) in args.items() if v is not None]
     S = max(rows, default=1)
-    P = {k: np.ascontiguousarray(np.broadcast_to(_as_2d(k, v, d, S), (S, d.size)), dtype=float)
-         for k, (v, d) in args.items()}
+    P = {
+        k: np.ascontiguousarray(np.broadcast_to(_as_2d(k, v, d, S), (S, d.size)), dtype=float)
+        for k, (v, d) in args.items()
+    }
     end_time = float(end_time)
     if not math.isfinite(end_time) or end_time <= 0:
         raise ValueError("end_time must be finite and > 0")
@@ -200,9 +200,9 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     bad = np.zeros(S, bool)
     idx = np.arange(S)
     chunk = 512
-    layout = _rows(pick, len(model.bodies))
+    layout = row_layout(pick, len(model.bodies))
     for c0 in range(0, S, chunk):
-        sel = idx[c0:c0 + chunk]
+        sel = idx[c0 : c0 + chunk]
         res, b = _modal_peaks(model, {k: v[sel] for k, v in P.items()}, kind, end_time, layout, want)
         for k in out:
             out[k][sel] = res[k]
@@ -210,7 +210,7 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     for s in np.nonzero(bad)[0]:
         sub = _scenario(model, P, int(s), kind)
         # the output grid only carries the search grid; keep it within simulate's default sample limit
-        pk = simulate(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
+        pk = simulate_linear(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
         for j, nm in enumerate(names):
             out["max"][s, j], out["t_max"][s, j] = pk.max[nm].value, pk.max[nm].time
             out["min"][s, j], out["t_min"][s, j] = pk.min[nm].value, pk.min[nm].time
@@ -219,8 +219,9 @@ def batch_peaks(model: LinearModel, *, masses: ArrayLike | None = None, stiffnes
     for k in ("min", "t_min"):
         out[k][:, ~want[:, 1]] = np.nan
     method = np.where(bad, "exact-expm", "modal")
-    return BatchPeaks(channels=names, max=out["max"], t_max=out["t_max"], min=out["min"], t_min=out["t_min"],
-                      method=method)
+    return BatchPeaks(
+        channels=names, max=out["max"], t_max=out["t_max"], min=out["min"], t_min=out["t_min"], method=method
+    )
 
 
 _SPACING = math.pi / 3  # radians of the fastest live |lambda| per search step
@@ -233,48 +234,24 @@ _NO_POINTS = np.empty(0)  # a free piece has none
 _HORIZON = np.concatenate([[0.0], np.geomspace(1e-4, 1.0, 63)])  # where a free piece's envelope is checked
 
 
-@dataclass(frozen=True)
-class _Rows:
-    """The functions the search evaluates, (body, order) with order 0..4 (x, v, a, jerk, snap).
+@dataclass
+class _Modes:
+    """The modal decomposition of a chunk of scenarios: eigenvalues and vectors, the inverse, the modal load and
+    state coefficients, the spectral scale, and the scenarios that must fall back."""
 
-    Each channel's value, derivative and the derivative's slope are rows ``vrow``, ``drow``, ``srow``;
-    channels of one body share them. The first ``grid`` rows (derivatives and slopes) are sampled on
-    the whole search grid; a row that is only ever a value is evaluated where it counts. Row j is state
-    row ``base[j]`` times ``mu**power[j]``, its polynomial part at ``cst_at[j]``/``lin_at[j]`` of
-    ``[Z0, Z1, 0]``.
-    """
-
-    grid: int
-    vrow: NDArray[np.int64]
-    drow: NDArray[np.int64]
-    srow: NDArray[np.int64]
-    base: NDArray[np.int64]
-    power: NDArray[np.int64]
-    cst_at: NDArray[np.int64]
-    lin_at: NDArray[np.int64]
+    lam: CArray  # (S, N)
+    V: CArray  # (S, N, N)
+    Vinv: CArray  # (S, N, N)
+    beta: CArray  # (S, N, L) modal load coefficients
+    q: CArray  # (S, N) modal state at the start of the current piece
+    scale: Array  # (S,) max |lambda| + 1
+    bad: NDArray[np.bool_]  # (S,)
 
 
-def _rows(pick: NDArray[np.int_], n: int) -> _Rows:
-    """The row layout for channels ``pick`` (indices into ``BODY_QUANTITIES`` by body) of n bodies."""
-    N = 2 * n
-    grid = np.unique(np.concatenate([pick + n, pick + 2 * n]))
-    fun = np.concatenate([grid, np.setdiff1d(pick, grid)])
-    at = np.full(5 * n, -1, np.int64)
-    at[fun] = np.arange(fun.size)
-    order, body = fun // n, fun % n
-    zero = 2 * N
-    return _Rows(
-        grid=int(grid.size), vrow=at[pick], drow=at[pick + n], srow=at[pick + 2 * n],
-        base=np.where(order == 0, body, n + body).astype(np.int64), power=np.maximum(order - 1, 0).astype(np.int64),
-        cst_at=np.select([order == 0, order == 1, order == 2], [body, n + body, N + n + body], zero).astype(np.int64),
-        lin_at=np.select([order == 0, order == 1], [N + body, N + n + body], zero).astype(np.int64))
-
-
-def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: _Rows,
-                 want: NDArray[np.bool_]) -> tuple[dict[str, Array], NDArray[np.bool_]]:
+def _decompose(model: LinearModel, P: dict[str, Array]) -> _Modes:
+    """Eigenvalues by compiled balancing, Hessenberg reduction and QR; the vectors from the second-order form."""
     n = len(model.bodies)
     mass, k, c = P["masses"], P["stiffness"], P["damping"]
-    T, F = P["duration"][:, 0], P["peak_force"]
     S, N = mass.shape[0], 2 * n
     D = model.D
     minv = 1.0 / mass
@@ -286,7 +263,6 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     A[:, n:, :n] = -minv[:, :, None] * Km
     A[:, n:, n:] = -minv[:, :, None] * Cm
     Bn = minv[:, :, None] * model.B[None]  # (S, n, L) acceleration per unit load
-    # eigenvalues by compiled balancing, Hessenberg reduction and QR; the vectors from the second-order form
     bad = np.zeros(S, bool)
     lam = np.empty((S, N), complex)
     eigenvalues(A, lam, bad)
@@ -296,45 +272,64 @@ def _modal_peaks(model: LinearModel, P: dict[str, Array], kind: str, end_time: f
     spectrum_check(lam, scale, bad)
     Vinv = np.empty((S, N, N), complex)
     modal_inverse(lam, V, Vinv, bad)
-    L = Bn.shape[2]
-    beta = np.empty((S, N, L), complex)
+    beta = np.empty((S, N, Bn.shape[2]), complex)
     q = np.empty((S, N), complex)
     z0 = np.concatenate([P["initial_displacement"], P["initial_velocity"]], axis=1)
     modal_start(Vinv, np.ascontiguousarray(Bn), z0, _COND_LIMIT, beta, q, bad)
+    return _Modes(lam, V, Vinv, beta, q, scale, bad)
+
+
+def _search_piece(
+    md: _Modes, pc: ModalPiece, advance: bool, rows: RowLayout, want: NDArray[np.bool_], bv: Array, bt: Array
+) -> None:
+    """Raise the running extrema ``bv``, ``bt`` with one piece of every scenario (``advance``: then move the
+    modal state to the piece's end)."""
+    S, N = md.lam.shape
+    R = pc.nu.shape[1]
+    poly = bool(np.any(pc.p0) or np.any(pc.p1))
+    J = rows.base.size
+    mu, coef = np.empty((S, N + R), complex), np.empty((S, J, N + R), complex)
+    cst, lin = np.empty((S, J)), np.empty((S, J))
+    length = np.ascontiguousarray(pc.length, dtype=float)
+    modal_piece(md.lam, md.V, md.Vinv, md.beta, md.q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g),
+                pc.p0, pc.p1, length, md.scale, poly, advance, rows.base, rows.power, rows.cst_at, rows.lin_at,
+                mu, coef, cst, lin, md.bad)  # fmt: skip
+    # the first step's octave and uniform points are for a piece that starts at rest and for the
+    # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
+    # first step is like any later one
+    free = R == 0 and not poly
+    start = np.ascontiguousarray(pc.start, dtype=float)
+    search_kernel(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, start, length, want, free,
+                  _NO_POINTS if free else _OCTAVE_POINTS, 1 if free else _START - 1, rows.grid, _HORIZON, _SPACING,
+                  _COARSER, float(_SPLIT), float(_MAX_SEARCH), bv, bt, md.bad)  # fmt: skip
+
+
+def _modal_peaks(
+    model: LinearModel, P: dict[str, Array], kind: str, end_time: float, rows: RowLayout, want: NDArray[np.bool_]
+) -> tuple[dict[str, Array], NDArray[np.bool_]]:
+    """Peaks of one chunk of scenarios by modal sums; returns them and the scenarios that must fall back."""
+    md = _decompose(model, P)
+    S = md.lam.shape[0]
     nch = rows.vrow.size
     bv = np.full((2, S, nch), -np.inf)  # sign times the best value: maximum, then minimum
     bt = np.zeros((2, S, nch))
-    pieces = _pulse_pieces(kind, F, T, end_time)
+    pieces = _pulse_pieces(kind, P["peak_force"], P["duration"][:, 0], end_time)
     for ip, pc in enumerate(pieces):
-        R = pc.nu.shape[1]
-        poly = bool(np.any(pc.p0) or np.any(pc.p1))
-        mu = np.empty((S, N + R), complex)
-        coef = np.empty((S, rows.base.size, N + R), complex)
-        cst = np.empty((S, rows.base.size))
-        lin = np.empty((S, rows.base.size))
-        modal_piece(lam, V, Vinv, beta, q, np.ascontiguousarray(pc.nu), np.ascontiguousarray(pc.g), pc.p0, pc.p1,
-                    np.ascontiguousarray(pc.length, dtype=float), scale, poly, ip < len(pieces) - 1, rows.base,
-                    rows.power, rows.cst_at, rows.lin_at, mu, coef, cst, lin, bad)
-        # the first step's octave and uniform points are for a piece that starts at rest and for the
-        # load's own time scales; a free piece's functions are sums over the model's modes alone, so its
-        # first step is like any later one
-        free = R == 0 and not poly
-        search(mu, coef, cst, lin, rows.vrow, rows.drow, rows.srow, np.ascontiguousarray(pc.start, dtype=float),
-               np.ascontiguousarray(pc.length, dtype=float), want, free, _NO_POINTS if free else _OCTAVE_POINTS,
-               1 if free else _START - 1, rows.grid, _HORIZON, _SPACING, _COARSER, float(_SPLIT),
-               float(_MAX_SEARCH), bv, bt, bad)
-    return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, bad
+        _search_piece(md, pc, ip < len(pieces) - 1, rows, want, bv, bt)
+    return {"max": bv[0], "t_max": bt[0], "min": -bv[1], "t_min": bt[1]}, md.bad
 
 
 def _scenario(model: LinearModel, P: dict[str, Array], s: int, kind: str) -> LinearModel:
-    bodies = [Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
-              for i, b in enumerate(model.bodies)]
-    elements = [replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j])
-                for j, e in enumerate(model.elements)]
-    loads = [Load(ld.body, _pulse(kind, P["peak_force"][s, j], P["duration"][s, 0]))
-             for j, ld in enumerate(model.loads)]
+    """Scenario ``s`` of the parameter arrays ``P`` as a model of its own."""
+    bodies = [
+        Body(b.name, P["masses"][s, i], P["initial_displacement"][s, i], P["initial_velocity"][s, i])
+        for i, b in enumerate(model.bodies)
+    ]
+    elements = [
+        replace(e, stiffness=P["stiffness"][s, j], damping=P["damping"][s, j]) for j, e in enumerate(model.elements)
+    ]
+    loads = [
+        Load(ld.body, make_pulse(kind, peak_force=float(P["peak_force"][s, j]), duration=float(P["duration"][s, 0])))
+        for j, ld in enumerate(model.loads)
+    ]
     return LinearModel(bodies, elements, loads)
-
-
-def _pulse(kind: str, F: float, T: float) -> Pulse:
-    return make_pulse(kind, peak_force=float(F), duration=float(T))
