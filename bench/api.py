@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """API benchmark against a real uvicorn process: GET /healthz vs POST /v1/simulations?wait=true (paper scenario).
 
 Run: ``.venv/bin/python bench/api.py``. Uses a temporary SQLite database (migrated at start-up), 2 solver workers and
@@ -98,8 +99,23 @@ def main() -> None:
     env = {**os.environ, "CRASHLPM_DATABASE_URL": db, "CRASHLPM_WORKERS": "2", "CRASHLPM_REUSE_RESULTS": "false"}
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port",
-                             str(port), "--log-level", "warning", "--no-access-log"], cwd=ROOT, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "service.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+            "--no-access-log",
+        ],
+        cwd=ROOT,
+        env=env,
+    )
     try:
         for _ in range(300):
             try:
@@ -124,8 +140,10 @@ def main() -> None:
     print("Real uvicorn process, SQLite (WAL), 2 solver workers, client on the same 2-core machine")
     print(f"  GET /healthz                   p50 {p50h:7.2f} ms  p99 {p99h:7.2f} ms  {rate_h:7.0f} req/s (8 clients)")
     print(f"  POST /v1/simulations?wait=true p50 {p50s:7.2f} ms  p99 {p99s:7.2f} ms  {rate_s:7.0f} sim/s (8 clients)")
-    print(f"  ratio POST/healthz: p50 {p50s / p50h:.1f}x, throughput {rate_h / rate_s:.1f}x   "
-          f"(mean POST {statistics.mean(lat_s) * 1e3:.2f} ms)")
+    print(
+        f"  ratio POST/healthz: p50 {p50s / p50h:.1f}x, throughput {rate_h / rate_s:.1f}x   "
+        f"(mean POST {statistics.mean(lat_s) * 1e3:.2f} ms)"
+    )
     lat, thr = p50s / p50h, rate_h / rate_s
     print(f"GOAL post_wait_p50_vs_healthz: {lat:.1f}x (goal <= 10x) {'met' if lat <= 10 else 'missed'}")
     print(f"GOAL post_wait_throughput_vs_healthz: 1/{thr:.1f} (goal >= 1/10) {'met' if thr <= 10 else 'missed'}")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Crush-model benchmark: barrier-four-mass with the exact event solver against solve_ivp with event functions.
 
 Run: ``.venv/bin/python bench/nonlinear.py`` (one core: BLAS threads are pinned to 1).
@@ -70,16 +71,21 @@ def main() -> None:
     res = simulate(model, END, H)
     print(f"barrier-four-mass, {END} s at {H * 1e3:g} ms ({res.t.size} samples), {len(res.events)} switching events")
     print(f"  exact event solver      {t_exact * 1e3:8.2f} ms/run   dynamic crush {crush:.15f} m")
-    print(f"  solve_ivp RK45 1e-8     {t_ivp * 1e3:8.2f} ms/run   dynamic crush {crush_ivp:.15f} m   "
-          f"(median ratio of 9 alternated rounds {speed:.1f}x)")
-    print(f"  reference DOP853 1e-13                       dynamic crush {ref:.15f} m "
-          f"(uncertainty {ref_unc:.1e} m from rtol 1e-12)")
+    print(
+        f"  solve_ivp RK45 1e-8     {t_ivp * 1e3:8.2f} ms/run   dynamic crush {crush_ivp:.15f} m   "
+        f"(median ratio of 9 alternated rounds {speed:.1f}x)"
+    )
+    print(
+        f"  reference DOP853 1e-13                       dynamic crush {ref:.15f} m "
+        f"(uncertainty {ref_unc:.1e} m from rtol 1e-12)"
+    )
     print(f"  difference in dynamic crush, solve_ivp - exact: {crush_ivp - crush:+.3e} m")
     print(f"  error vs reference: exact {err_exact:.1e} m, solve_ivp {err_ivp:.1e} m")
     accuracy = err_ivp / max(err_exact, ref_unc, 1e-300)
     print(f"GOAL speed_vs_solve_ivp_events: {speed:.1f}x (goal >= 20x) {'met' if speed >= 20 else 'missed'}")
-    print(f"GOAL accuracy_vs_solve_ivp_events: {accuracy:.0f}x (goal >= 1000x) "
-          f"{'met' if accuracy >= 1000 else 'missed'}")
+    print(
+        f"GOAL accuracy_vs_solve_ivp_events: {accuracy:.0f}x (goal >= 1000x) {'met' if accuracy >= 1000 else 'missed'}"
+    )
 
 
 if __name__ == "__main__":

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Crash-pulse benchmark: every severity metric of a 3,500-sample channel, and exact HIC15 against the direct
 all-windows reference.
 
@@ -34,8 +35,9 @@ import numpy as np  # noqa: E402
 
 from solver import G0, cfc_filter, clip, hic, hic_reference, remove_bias, severity  # noqa: E402
 
-DATA = Path(os.environ.get("CRASHLPM_NHTSA_10146")
-            or Path(__file__).resolve().parents[1] / "tests" / "data" / "nhtsa-10146")
+DATA = Path(
+    os.environ.get("CRASHLPM_NHTSA_10146") or Path(__file__).resolve().parents[1] / "tests" / "data" / "nhtsa-10146"
+)
 V0 = 57.09 / 3.6  # test 10146's impact speed [m/s]
 
 
@@ -85,8 +87,14 @@ def main() -> None:
     print(f"  severity(): 4 filters + 13 metrics    {t_sev * 1e3:8.2f} ms per call")
     for name, fn in parts.items():
         print(f"    of which {name:<28s} {per_call(fn, repeat=5, number=5) * 1e3:8.2f} ms")
-    print("  " + ", ".join(f"{k} {m.value:.6g}" for k, m in res.metrics.items() if k in
-                           ("peak_deceleration", "dynamic_crush", "hic15", "hic36", "asi")))
+    print(
+        "  "
+        + ", ".join(
+            f"{k} {m.value:.6g}"
+            for k, m in res.metrics.items()
+            if k in ("peak_deceleration", "dynamic_crush", "hic15", "hic36", "asi")
+        )
+    )
 
     # HIC15 over 10,000 samples: |CFC 1000 channel| in g from t = 0 (HIC interpolates the magnitudes of the
     # samples), resampled linearly at 100 kHz: the same interpolant as its 10 kHz samples
@@ -107,10 +115,14 @@ def main() -> None:
     rel_grid = abs(same.value - exact.value) / exact.value
     speed = t_ref / t_hic
     print(f"HIC15 of a {n}-sample pulse (first 100 ms of |CFC 1000 channel| in g, resampled at 100 kHz)")
-    print(f"  hic (exact, continuous windows)  {t_hic * 1e3:8.2f} ms   HIC15 {exact.value:.10f} "
-          f"[{exact.t1 * 1e3:.5f}, {exact.t2 * 1e3:.5f}] ms")
-    print(f"  hic_reference (sample windows)   {t_ref * 1e3:8.2f} ms   HIC15 {ref.value:.10f} "
-          f"[{ref.t1 * 1e3:.5f}, {ref.t2 * 1e3:.5f}] ms   ratio {speed:.1f}x")
+    print(
+        f"  hic (exact, continuous windows)  {t_hic * 1e3:8.2f} ms   HIC15 {exact.value:.10f} "
+        f"[{exact.t1 * 1e3:.5f}, {exact.t2 * 1e3:.5f}] ms"
+    )
+    print(
+        f"  hic_reference (sample windows)   {t_ref * 1e3:8.2f} ms   HIC15 {ref.value:.10f} "
+        f"[{ref.t1 * 1e3:.5f}, {ref.t2 * 1e3:.5f}] ms   ratio {speed:.1f}x"
+    )
     print(f"  hic - hic_reference: {gap:.2e} relative (>= 0: the best window ends between samples)")
     print(f"  hic_reference with hic's window ends as samples: HIC15 {ref_at.value:.10f}, rel diff {rel:.2e}")
     print(f"  hic on the 10 kHz samples of the same interpolant ({int(keep.sum())} samples): rel diff {rel_grid:.2e}")

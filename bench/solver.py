@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Solver benchmark: paper scenario against solve_ivp RK45 and odeint, and batch throughput.
 
 Run: ``.venv/bin/python bench/solver.py`` (one core: BLAS threads are pinned to 1). The single-run ratios are
@@ -137,17 +138,26 @@ def main() -> None:
 
     print("Paper scenario, 2 s at 1 ms (2001 samples), displacement/velocity/acceleration of 4 bodies")
     print(f"  crashlpm simulate        {t_ours * 1e6:9.1f} us   (model built per call: {t_ours_model * 1e6:.1f} us)")
-    print(f"  solve_ivp RK45 default   {t_rk45 * 1e6:9.1f} us   ratio {ratio_rk45:7.1f}x   "
-          f"worst rel. error {err_rk45:.2e}")
-    print(f"  odeint (LSODA) default   {t_odeint * 1e6:9.1f} us   ratio {ratio_odeint:7.1f}x   "
-          f"worst rel. error {err_odeint:.2e}")
+    print(
+        f"  solve_ivp RK45 default   {t_rk45 * 1e6:9.1f} us   ratio {ratio_rk45:7.1f}x   "
+        f"worst rel. error {err_rk45:.2e}"
+    )
+    print(
+        f"  odeint (LSODA) default   {t_odeint * 1e6:9.1f} us   ratio {ratio_odeint:7.1f}x   "
+        f"worst rel. error {err_odeint:.2e}"
+    )
     print(f"  crashlpm worst relative error against 40-digit matrix exponentials: {err_ours:.2e}")
 
     rng = np.random.default_rng(2026)
     S = 10_000
     f = lambda shape: rng.uniform(0.5, 2.0, shape)  # noqa: E731
-    kw = {"masses": np.diag(model.M) * f((S, 4)), "stiffness": model.stiffnesses * f((S, 6)),
-          "damping": model.dampings * f((S, 6)), "peak_force": F * f((S, 1)), "duration": T * f(S)}
+    kw = {
+        "masses": np.diag(model.M) * f((S, 4)),
+        "stiffness": model.stiffnesses * f((S, 6)),
+        "damping": model.dampings * f((S, 6)),
+        "peak_force": F * f((S, 1)),
+        "duration": T * f(S),
+    }
     batch_peaks(model, **{k: v[:64] for k, v in kw.items()})
     loop_n = 200
 
@@ -182,10 +192,14 @@ def main() -> None:
     fallback = int(np.sum(bp.method != "modal"))
     rate = S / t_batch
     print(f"Batch: {S} random scenarios (each parameter x U(0.5, 2)), exact peaks of 12 body channels, one core")
-    print(f"  batch_peaks              {t_batch:7.3f} s    {rate:9.0f} scenarios/s   ({fallback} fell back; "
-          "median of 5 rounds: " + ", ".join(f"{S / b:.0f}" for b, _ in batch_rounds) + ")")
-    print(f"  odeint loop (first {loop_n}) {t_loop * 1e3:7.2f} ms/scenario  {1 / t_loop:9.0f} scenarios/s   "
-          f"median ratio {batch_ratio:6.1f}x (" + ", ".join(f"{S * lp / b:.1f}" for b, lp in batch_rounds) + ")")
+    print(
+        f"  batch_peaks              {t_batch:7.3f} s    {rate:9.0f} scenarios/s   ({fallback} fell back; "
+        "median of 5 rounds: " + ", ".join(f"{S / b:.0f}" for b, _ in batch_rounds) + ")"
+    )
+    print(
+        f"  odeint loop (first {loop_n}) {t_loop * 1e3:7.2f} ms/scenario  {1 / t_loop:9.0f} scenarios/s   "
+        f"median ratio {batch_ratio:6.1f}x (" + ", ".join(f"{S * lp / b:.1f}" for b, lp in batch_rounds) + ")"
+    )
 
     def goal(name, measured, target, ok, fmt):
         print(f"GOAL {name}: {fmt.format(measured)} (goal {target}) {'met' if ok else 'missed'}")

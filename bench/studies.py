@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Study benchmark: a 100,000-scenario sample study end to end through a real server, against an odeint loop.
 
 Run: ``.venv/bin/python bench/studies.py``. A uvicorn process with two solver workers and SQLite runs the
@@ -23,9 +24,9 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import httpx  # noqa: E402
-import numpy as np  # noqa: E402
-from scipy.integrate import odeint  # noqa: E402
+import httpx
+import numpy as np
+from scipy.integrate import odeint
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -41,13 +42,20 @@ PARAMETERS = [
     {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
 ]
 ROUNDS = 5
-METRICS = ["chassis.max_displacement", "chassis.max_velocity", "chassis.max_acceleration",
-           "chassis.min_acceleration"]
+METRICS = ["chassis.max_displacement", "chassis.max_velocity", "chassis.max_acceleration", "chassis.min_acceleration"]
 
 
 def study(n: int) -> dict:
-    return {"name": f"bench-{n}", "kind": "sample", "preset": "paper-2026", "n": n, "sampler": "sobol", "seed": 1,
-            "parameters": PARAMETERS, "metrics": METRICS}
+    return {
+        "name": f"bench-{n}",
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": n,
+        "sampler": "sobol",
+        "seed": 1,
+        "parameters": PARAMETERS,
+        "metrics": METRICS,
+    }
 
 
 def free_port() -> int:
@@ -111,13 +119,33 @@ def odeint_loop(rows: list[dict]) -> float:
 
 def main() -> None:
     tmp = tempfile.mkdtemp(prefix="crashlpm-bench-")
-    env = {**os.environ, "CRASHLPM_DATABASE_URL": f"sqlite:///{tmp}/bench.db", "CRASHLPM_WORKERS": "2",
-           "CRASHLPM_ENVIRONMENT": "test"}
-    subprocess.run([sys.executable, "-m", "alembic", "upgrade", "head"], cwd=ROOT, env=env, check=True,
-                   capture_output=True)
+    env = {
+        **os.environ,
+        "CRASHLPM_DATABASE_URL": f"sqlite:///{tmp}/bench.db",
+        "CRASHLPM_WORKERS": "2",
+        "CRASHLPM_ENVIRONMENT": "test",
+    }
+    subprocess.run(
+        [sys.executable, "-m", "alembic", "upgrade", "head"], cwd=ROOT, env=env, check=True, capture_output=True
+    )
     port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port",
-                             str(port), "--log-level", "warning", "--no-access-log"], cwd=ROOT, env=env)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "service.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+            "--no-access-log",
+        ],
+        cwd=ROOT,
+        env=env,
+    )
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60) as c:
             for _ in range(300):
@@ -147,17 +175,29 @@ def main() -> None:
     rate = 100_000 / server_s
     ratio = statistics.median(100_000 / s * t for s, _, t in rounds)
     print("Sample study (Sobol, 6 parameters of the paper model, 4 chassis metrics), uvicorn + SQLite, 2 workers")
-    print(f"  100,000 scenarios     {server_s:7.2f} s server-side ({wall_s:.2f} s wall)  {rate:9.0f} scenarios/s  "
-          f"(median of {ROUNDS} rounds: " + ", ".join(f"{100_000 / r[0]:.0f}" for r in rounds) + ")")
-    print(f"  1,000,000 scenarios   {server_1m:7.2f} s server-side ({wall_1m:.2f} s wall)  "
-          f"{1e6 / server_1m:9.0f} scenarios/s")
-    print(f"  odeint loop (first 200 of the same scenarios, one core)  {t_odeint * 1e3:.2f} ms/scenario  "
-          f"{1 / t_odeint:7.0f} scenarios/s   median ratio of the rounds {ratio:.0f}x ("
-          + ", ".join(f"{100_000 / s * t:.0f}" for s, _, t in rounds) + ")")
-    print(f"  peak memory after the 1,000,000 study: server {mem_server:.0f} MiB, workers "
-          + ", ".join(f"{m:.0f}" for m in mem_workers) + " MiB")
-    print(f"GOAL study_throughput: {rate:.0f} scenarios/s (goal >= 15000 scenarios/s) "
-          f"{'met' if rate >= 15000 else 'missed'}")
+    print(
+        f"  100,000 scenarios     {server_s:7.2f} s server-side ({wall_s:.2f} s wall)  {rate:9.0f} scenarios/s  "
+        f"(median of {ROUNDS} rounds: " + ", ".join(f"{100_000 / r[0]:.0f}" for r in rounds) + ")"
+    )
+    print(
+        f"  1,000,000 scenarios   {server_1m:7.2f} s server-side ({wall_1m:.2f} s wall)  "
+        f"{1e6 / server_1m:9.0f} scenarios/s"
+    )
+    print(
+        f"  odeint loop (first 200 of the same scenarios, one core)  {t_odeint * 1e3:.2f} ms/scenario  "
+        f"{1 / t_odeint:7.0f} scenarios/s   median ratio of the rounds {ratio:.0f}x ("
+        + ", ".join(f"{100_000 / s * t:.0f}" for s, _, t in rounds)
+        + ")"
+    )
+    print(
+        f"  peak memory after the 1,000,000 study: server {mem_server:.0f} MiB, workers "
+        + ", ".join(f"{m:.0f}" for m in mem_workers)
+        + " MiB"
+    )
+    print(
+        f"GOAL study_throughput: {rate:.0f} scenarios/s (goal >= 15000 scenarios/s) "
+        f"{'met' if rate >= 15000 else 'missed'}"
+    )
     print(f"GOAL study_vs_odeint_loop: {ratio:.0f}x (goal >= 200x) {'met' if ratio >= 200 else 'missed'}")
     print(f"GOAL study_memory_1m: {mem_server:.0f} MiB (goal < 1024 MiB) {'met' if mem_server < 1024 else 'missed'}")
 

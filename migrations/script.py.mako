@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """${message}
 
 Revision ID: ${up_revision}

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Application factory and lifespan: the database (schema checked or migrated), the worker pool, the job runner."""
 
 from __future__ import annotations
@@ -39,8 +40,9 @@ def _executor_factory(settings: Settings) -> ExecutorFactory:
     return partial(process_pool, warm_up=WARM_UP)
 
 
-def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFactory | None = None,
-               clock: Clock | None = None) -> FastAPI:
+def create_app(
+    settings: Settings | None = None, *, executor_factory: ExecutorFactory | None = None, clock: Clock | None = None
+) -> FastAPI:
     """Build the ASGI app; the engine, the pool and the runner are created in the lifespan.
 
     ``executor_factory`` replaces the process pool (tests, a Dask client); ``clock`` the pool's clock of time limits.
@@ -57,10 +59,17 @@ def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFa
             engine.dispose()
             raise
         sessions = make_sessionmaker(engine)
-        pool = WorkerPool(executor_factory or _executor_factory(settings), workers=settings.workers,
-                          database_url=settings.database_url, clock=clock or time.monotonic)
-        runner = JobRunner(sessions, pool, [simulation_jobs.job_kind(settings), calibration_jobs.job_kind(settings),
-                                            study_jobs.job_kind(settings)])
+        pool = WorkerPool(
+            executor_factory or _executor_factory(settings),
+            workers=settings.workers,
+            database_url=settings.database_url,
+            clock=clock or time.monotonic,
+        )
+        runner = JobRunner(
+            sessions,
+            pool,
+            [simulation_jobs.job_kind(settings), calibration_jobs.job_kind(settings), study_jobs.job_kind(settings)],
+        )
         app.state.settings, app.state.engine, app.state.sessions, app.state.runner = settings, engine, sessions, runner
         checkpointer = Checkpointer(engine)
         checkpointer.start()
@@ -78,7 +87,7 @@ def create_app(settings: Settings | None = None, *, executor_factory: ExecutorFa
         version="0.1.0",
         summary="Exact lumped-parameter vehicle crash simulations over HTTP",
         description="Post a crash scenario (SI units), get time histories, peak and energy metrics. The solver is "
-                    "exact for linear lumped models; see docs/model.md for the model and the paper's typos.",
+        "exact for linear lumped models; see docs/model.md for the model and the paper's typos.",
         lifespan=lifespan,
     )
     add_exception_handlers(app)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Every table, imported once so that the metadata (Alembic, tests) knows them all."""
 
 from __future__ import annotations
@@ -8,5 +9,4 @@ from .pulses.models import Pulse, PulseChannel
 from .simulations.models import Metric, Simulation, TimeHistory
 from .studies.models import Study, StudyChunk
 
-__all__ = ["Base", "Calibration", "Metric", "Pulse", "PulseChannel", "Simulation", "Study", "StudyChunk",
-           "TimeHistory"]
+__all__ = ["Base", "Calibration", "Metric", "Pulse", "PulseChannel", "Simulation", "Study", "StudyChunk", "TimeHistory"]

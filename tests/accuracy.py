@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The accuracy the product promises, by class, and the one helper every test compares values through.
 
 A tolerance is always ``rel * scale``: ``scale`` is the reference channel's own scale (max |want| over the

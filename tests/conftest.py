@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Shared fixtures: a migrated database (SQLite file, or Postgres via CRASHLPM_TEST_DATABASE_URL) and apps."""
 
 from __future__ import annotations
@@ -24,8 +25,16 @@ from service.kit.settings import Settings
 from service.main import create_app
 
 ROOT = Path(__file__).resolve().parent.parent
-TABLES = ("simulation_metrics", "time_histories", "simulations", "pulse_channels", "pulses", "calibrations",
-          "study_chunks", "studies")
+TABLES = (
+    "simulation_metrics",
+    "time_histories",
+    "simulations",
+    "pulse_channels",
+    "pulses",
+    "calibrations",
+    "study_chunks",
+    "studies",
+)
 
 
 def pytest_report_header(config: pytest.Config) -> str:
@@ -36,8 +45,11 @@ def pytest_report_header(config: pytest.Config) -> str:
 @pytest.fixture(scope="session")
 def database_url(tmp_path_factory: pytest.TempPathFactory) -> str:
     url = os.environ.get("CRASHLPM_TEST_DATABASE_URL")
-    url = Settings(database_url=url).database_url if url else "sqlite:///" + str(
-        tmp_path_factory.mktemp("db") / "crashlpm-test.db")
+    url = (
+        Settings(database_url=url).database_url
+        if url
+        else "sqlite:///" + str(tmp_path_factory.mktemp("db") / "crashlpm-test.db")
+    )
     upgrade(url)
     return url
 
@@ -93,8 +105,11 @@ def make_client(database_url: str, clean_db: None) -> Callable[..., object]:
     def factory(**overrides: object) -> Iterator[TestClient]:
         executor_factory = overrides.pop("executor_factory", None)
         clock = overrides.pop("clock", None)
-        app = create_app(settings_for(database_url, **overrides), executor_factory=executor_factory,  # type: ignore[arg-type]
-                         clock=clock)  # type: ignore[arg-type]
+        app = create_app(
+            settings_for(database_url, **overrides),
+            executor_factory=executor_factory,  # type: ignore[arg-type]
+            clock=clock,
+        )  # type: ignore[arg-type]
         with TestClient(app) as c:
             yield c
 
@@ -140,8 +155,22 @@ class LiveServer:
         """Start and wait for /readyz; ``own_group`` puts server and workers in a process group of their own."""
         self.group = own_group
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "uvicorn", "service.main:app", "--host", "127.0.0.1", "--port", str(self.port),
-             "--log-level", "warning"], cwd=ROOT, env=self.env, start_new_session=own_group)
+            [
+                sys.executable,
+                "-m",
+                "uvicorn",
+                "service.main:app",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--log-level",
+                "warning",
+            ],
+            cwd=ROOT,
+            env=self.env,
+            start_new_session=own_group,
+        )
         deadline = time.monotonic() + 90  # imports and worker start-up take seconds on a busy machine
         while time.monotonic() < deadline:
             try:

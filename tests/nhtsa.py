@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Where NHTSA test 10146 is read from: ``CRASHLPM_NHTSA_10146``, else the copy in ``tests/data`` (public domain)."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The comparison helper fails just above its tolerance and passes just below, on scalars and arrays."""
 
 from __future__ import annotations

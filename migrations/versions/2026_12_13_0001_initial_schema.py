@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """initial schema
 
 Revision ID: 0001

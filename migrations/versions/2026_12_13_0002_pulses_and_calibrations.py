@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """pulses and calibrations
 
 Revision ID: 0002

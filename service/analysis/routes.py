@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Analysis routes: modal properties of a scenario's model."""
 
 from __future__ import annotations
@@ -15,8 +16,9 @@ router = APIRouter(prefix="/v1/analysis", tags=["analysis"])
 
 
 @router.post("/modal", response_model=ModalResponse, responses=PROBLEMS)
-def modal(scenario: Annotated[Scenario | None, Body(openapi_examples={"paper": {"value": PAPER_EXAMPLE}})] = None
-          ) -> ModalResponse:
+def modal(
+    scenario: Annotated[Scenario | None, Body(openapi_examples={"paper": {"value": PAPER_EXAMPLE}})] = None,
+) -> ModalResponse:
     """Natural frequencies, damping ratios and mode shapes of a scenario's model (no simulation)."""
     try:
         return ModalResponse.model_validate(modal_of(scenario or Scenario()))  # type: ignore[call-arg]

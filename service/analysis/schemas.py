@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Modal analysis responses."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The calibration task, run in a worker: least-squares fit of scenario parameters to a stored pulse's record."""
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ from ..simulations.build import build_run
 from ..simulations.parameters import apply, set_values
 from ..simulations.schemas import Scenario
 from . import repository as repo
+from .scenario import base_document, body_of, fitted_parameters, start_values
 from .schemas import CalibrationRequest
-from .setup import base_document, body_of, fitted_parameters, start_values
 
 PROGRESS_EVERY = 0.25  # s between progress writes
 
@@ -36,10 +37,23 @@ def _forward(t: np.ndarray, a: np.ndarray, v0: float, target: str) -> np.ndarray
 
 
 def _kinematics(t: np.ndarray, a: np.ndarray, v0: float, cfc: int | None) -> dict[str, float | None]:
-    m = severity(t, a, impact_speed=v0, cfc=cfc, integration_cfc=cfc, clip_cfc=cfc, hic_cfc=None, asi_cfc=None,
-                 asi_method="en1317-1998").metrics
-    return {"dynamic_crush": m["dynamic_crush"].value, "time_of_dynamic_crush": m["dynamic_crush"].time,
-            "peak_deceleration": m["peak_deceleration"].value, "time_of_peak_deceleration": m["peak_deceleration"].time}
+    m = severity(
+        t,
+        a,
+        impact_speed=v0,
+        cfc=cfc,
+        integration_cfc=cfc,
+        clip_cfc=cfc,
+        hic_cfc=None,
+        asi_cfc=None,
+        asi_method="en1317-1998",
+    ).metrics
+    return {
+        "dynamic_crush": m["dynamic_crush"].value,
+        "time_of_dynamic_crush": m["dynamic_crush"].time,
+        "peak_deceleration": m["peak_deceleration"].value,
+        "time_of_peak_deceleration": m["peak_deceleration"].time,
+    }
 
 
 @dataclass(frozen=True)
@@ -130,14 +144,23 @@ class Fit:
         return r
 
 
-def _failed(detail: str, code: str = "calibration-failed", title: str = "Calibration failed",
-            status: int = 422) -> dict[str, Any]:
-    return {"ok": False, "problem": {"type": f"https://crashlpm.dev/problems/{code}", "title": title,
-                                     "status": status, "detail": detail}}
+def _failed(
+    detail: str, code: str = "calibration-failed", title: str = "Calibration failed", status: int = 422
+) -> dict[str, Any]:
+    return {
+        "ok": False,
+        "problem": {
+            "type": f"https://crashlpm.dev/problems/{code}",
+            "title": title,
+            "status": status,
+            "detail": detail,
+        },
+    }
 
 
-def run_calibration(session: Session, request: dict[str, Any],
-                    progress: Callable[[dict[str, Any]], None]) -> dict[str, Any]:
+def run_calibration(
+    session: Session, request: dict[str, Any], progress: Callable[[dict[str, Any]], None]
+) -> dict[str, Any]:
     """Fit the request's parameters; returns the result or a problem (never raises for a bad fit)."""
     req = CalibrationRequest.model_validate(request)
     m = measured(req, session)
@@ -147,9 +170,16 @@ def run_calibration(session: Session, request: dict[str, Any],
     u0 = (np.array(fit.x0) - fit.lo) / (fit.hi - fit.lo)
     try:
         # finite-difference Jacobian runs are not counted by max_nfev: budget them here
-        sol = least_squares(fit.residual, u0, bounds=(0.0, 1.0), x_scale="jac",
-                            max_nfev=max(1, req.max_evaluations // (len(fit.params) + 1)),
-                            xtol=1e-10, ftol=1e-10, gtol=1e-10)
+        sol = least_squares(
+            fit.residual,
+            u0,
+            bounds=(0.0, 1.0),
+            x_scale="jac",
+            max_nfev=max(1, req.max_evaluations // (len(fit.params) + 1)),
+            xtol=1e-10,
+            ftol=1e-10,
+            gtol=1e-10,
+        )
     except ValueError as exc:
         return _failed(str(exc))
     values = fit.lo + np.clip(sol.x, 0, 1) * (fit.hi - fit.lo)
@@ -172,6 +202,13 @@ def _standard_errors(fit: Fit, sol: Any, r: np.ndarray) -> list[float | None]:
     return [float(np.sqrt(c)) if c >= 0 and np.isfinite(c) else None for c in np.diag(cov)]
 
 
+def _relative(simulated: float | None, measured: float | None) -> float | None:
+    """``simulated / measured - 1``; None where either is undefined or the measurement is zero."""
+    if simulated is None or measured is None or measured == 0:
+        return None
+    return float(simulated / measured - 1)
+
+
 def _result(fit: Fit, sol: Any, values: np.ndarray, final: tuple[np.ndarray, np.ndarray, float]) -> dict[str, Any]:
     req, m = fit.req, fit.m
     r = sol.fun * m.scale
@@ -184,21 +221,38 @@ def _result(fit: Fit, sol: Any, values: np.ndarray, final: tuple[np.ndarray, np.
     pearson = float(np.corrcoef(y_sim, y_meas)[0, 1]) if np.std(y_sim) > 0 and np.std(y_meas) > 0 else 0.0
     meas = _kinematics(m.t, m.acceleration, m.impact_speed, None)
     sim_m = _kinematics(ts, acc, vs, None)
-    rel = {f"{k}_relative_error": (None if meas[k] in (None, 0) or sim_m[k] is None
-                                   else float(sim_m[k] / meas[k] - 1)) for k in meas}  # type: ignore[operator]
+    rel = {f"{k}_relative_error": _relative(sim_m[k], meas[k]) for k in meas}
     fitted = Scenario.model_validate(set_values(fit.doc, fit.params, values))
     fitted.name = f"{req.name} (fitted)"
     return {
-        "parameters": [{"path": q.path, "value": float(v), "standard_error": e, "lower": q.lower, "upper": q.upper,
-                        "initial": float(x), "at_bound": bool(np.isclose(v, q.lower, rtol=1e-9, atol=0)
-                                                              or np.isclose(v, q.upper, rtol=1e-9, atol=0))}
-                       for q, v, e, x in zip(req.parameters, values, errors, fit.x0, strict=True)],
-        "residual": {"rms": float(np.sqrt(np.mean(resid ** 2))), "cost": float(0.5 * resid @ resid),
-                     "n_points": float(r.size)},
-        "correlation": {"pearson": pearson, "r_squared": 1.0 - float(resid @ resid) / sst if sst > 0 else 0.0,
-                        "nrmse": float(np.sqrt(np.mean(resid ** 2)) / m.scale)},
+        "parameters": [
+            {
+                "path": q.path,
+                "value": float(v),
+                "standard_error": e,
+                "lower": q.lower,
+                "upper": q.upper,
+                "initial": float(x),
+                "at_bound": bool(
+                    np.isclose(v, q.lower, rtol=1e-9, atol=0) or np.isclose(v, q.upper, rtol=1e-9, atol=0)
+                ),
+            }
+            for q, v, e, x in zip(req.parameters, values, errors, fit.x0, strict=True)
+        ],
+        "residual": {
+            "rms": float(np.sqrt(np.mean(resid**2))),
+            "cost": float(0.5 * resid @ resid),
+            "n_points": float(r.size),
+        },
+        "correlation": {
+            "pearson": pearson,
+            "r_squared": 1.0 - float(resid @ resid) / sst if sst > 0 else 0.0,
+            "nrmse": float(np.sqrt(np.mean(resid**2)) / m.scale),
+        },
         "metrics": {"measured": meas, "simulated": sim_m, "relative_error": rel},
-        "status": int(sol.status), "message": str(sol.message), "evaluations": fit.state.evaluations,
+        "status": int(sol.status),
+        "message": str(sol.message),
+        "evaluations": fit.state.evaluations,
         "fitted_scenario": fitted.model_dump(mode="json"),
     }
 
@@ -220,8 +274,14 @@ def execute(cal_id: str) -> bool:
         outcome = run_calibration(s, request, progress)
     with session_scope(sessions) as s:
         if outcome["ok"]:
-            repo.save_calibration(session=s, cal_id=cal_id, result=outcome["result"], progress=outcome["progress"],
-                                  now=utcnow(), pid=os.getpid())
+            repo.save_calibration(
+                session=s,
+                cal_id=cal_id,
+                result=outcome["result"],
+                progress=outcome["progress"],
+                now=utcnow(),
+                pid=os.getpid(),
+            )
         else:
             repo.mark_failed(session=s, cal_id=cal_id, problem=outcome["problem"], now=utcnow(), pid=os.getpid())
     return bool(outcome["ok"])
@@ -236,6 +296,9 @@ class _State:
 
 
 def _progress(state: _State, req: CalibrationRequest) -> dict[str, Any]:
-    return {"evaluations": state.evaluations, "max_evaluations": req.max_evaluations,
-            "cost": None if not np.isfinite(state.best) else state.best,
-            "parameters": dict(zip([p.path for p in req.parameters], state.best_x, strict=True))}
+    return {
+        "evaluations": state.evaluations,
+        "max_evaluations": req.max_evaluations,
+        "cost": None if not np.isfinite(state.best) else state.best,
+        "parameters": dict(zip([p.path for p in req.parameters], state.best_x, strict=True)),
+    }

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Table: calibration jobs."""
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ class Calibration(JobColumns, Base):
 
     __tablename__ = "calibrations"
 
-    state: Mapped[JobState] = mapped_column(Enum(JobState, name="calibration_state", native_enum=False, length=16),
-                                            index=True)
+    state: Mapped[JobState] = mapped_column(
+        Enum(JobState, name="calibration_state", native_enum=False, length=16), index=True
+    )
     request: Mapped[dict[str, Any]] = mapped_column(JSON)
     pulse_id: Mapped[str] = mapped_column(String(36), index=True)
     progress: Mapped[dict[str, Any] | None] = mapped_column(JSON)

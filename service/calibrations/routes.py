@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Calibration routes: start a fit (long-running operation), poll it, list, delete."""
 
 from __future__ import annotations
@@ -20,7 +21,10 @@ CalibrationID = Annotated[str, Path(description="Calibration id (UUID)", max_len
 
 @router.post("", status_code=202, response_model=CalibrationResource, responses=PROBLEMS)
 def create_calibration(
-    session: SessionDep, settings: SettingsDep, runner: RunnerDep, request: Annotated[CalibrationRequest, Body()],
+    session: SessionDep,
+    settings: SettingsDep,
+    runner: RunnerDep,
+    request: Annotated[CalibrationRequest, Body()],
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
 ) -> FastJSON:
     """Accept a calibration and run it in the worker pool; poll the Location for progress and the result."""
@@ -37,7 +41,8 @@ def create_calibration(
 
 @router.get("", response_model=CalibrationList, responses=PROBLEMS)
 def list_calibrations(
-    session: SessionDep, settings: SettingsDep,
+    session: SessionDep,
+    settings: SettingsDep,
     page_size: Annotated[int, Query(ge=0, description="Results per page (0 = default, capped)")] = 0,
     page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
 ) -> CalibrationList:
@@ -46,8 +51,9 @@ def list_calibrations(
     size, cursor = page_cursor(settings, page_size, page_token, filters)
     rows = repo.list_calibrations(session=session, cursor=cursor, limit=size + 1)
     nxt = next_page_token(rows, size, filters, settings)
-    return CalibrationList(calibrations=[CalibrationResource.model_validate(cal.to_resource(r))
-                                         for r in rows[:size]], next_page_token=nxt)
+    return CalibrationList(
+        calibrations=[CalibrationResource.model_validate(cal.to_resource(r)) for r in rows[:size]], next_page_token=nxt
+    )
 
 
 @router.get("/{cal_id}", response_model=CalibrationResource, responses=PROBLEMS)
@@ -62,4 +68,3 @@ def delete_calibration(cal_id: CalibrationID, session: SessionDep) -> Response:
     row = cal.get(session=session, cal_id=cal_id)
     repo.delete_calibration(session=session, cal=row)
     return Response(status_code=204)
-

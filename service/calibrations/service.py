@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Calibration use cases: check a request against its pulse and scenario, accept it as a job, read it."""
 
 from __future__ import annotations
@@ -26,8 +27,8 @@ from ..simulations.schemas import Scenario
 from . import repository as repo
 from .fitting import execute
 from .models import Calibration
+from .scenario import base_document, body_of, err, fitted_parameters, start_values
 from .schemas import CalibrationRequest
-from .setup import base_document, body_of, err, fitted_parameters, start_values
 
 KIND = "calibration"
 
@@ -37,8 +38,9 @@ def check(*, session: Session, settings: Settings, req: CalibrationRequest) -> P
     if req.preset is not None and req.preset not in PRESETS:
         raise err("/preset", f"no preset {req.preset!r}; presets are {sorted(PRESETS)}", "unknown_preset")
     if req.max_evaluations > settings.max_calibration_evaluations:
-        raise err("/max_evaluations", f"at most {settings.max_calibration_evaluations} evaluations",
-                   "too_many_evaluations")
+        raise err(
+            "/max_evaluations", f"at most {settings.max_calibration_evaluations} evaluations", "too_many_evaluations"
+        )
     pulse = pulses_repo.get_pulse(session=session, pulse_id=req.pulse_id)
     if pulse is None:
         raise err("/pulse_id", f"no pulse {req.pulse_id}", "unknown_pulse")
@@ -60,8 +62,11 @@ def check(*, session: Session, settings: Settings, req: CalibrationRequest) -> P
             except ValidationError as exc:
                 e = exc.errors()[0]
                 loc = ".".join(map(str, e["loc"]))
-                raise err(f"/parameters/{i}/{label}", f"{p.path} = {values[i]:g} makes the scenario invalid at "
-                           f"{loc}: {e['msg']}", "invalid_scenario") from exc
+                raise err(
+                    f"/parameters/{i}/{label}",
+                    f"{p.path} = {values[i]:g} makes the scenario invalid at {loc}: {e['msg']}",
+                    "invalid_scenario",
+                ) from exc
     sc = Scenario.model_validate(set_values(doc, params, start))
     body = body_of(req, sc)
     if body not in solver_model(sc).body_names:
@@ -78,10 +83,17 @@ def create(*, session: Session, settings: Settings, req: CalibrationRequest) -> 
     """Insert the job row (the caller commits, then dispatches)."""
     check(session=session, settings=settings, req=req)
     now = utcnow()
-    cal = Calibration(id=str(uuid.uuid4()), name=req.name, state=JobState.queued,
-                      request=req.model_dump(mode="json", exclude_none=False), pulse_id=req.pulse_id, attempts=0,
-                      progress={"evaluations": 0, "max_evaluations": req.max_evaluations},
-                      created_at=now, updated_at=now)
+    cal = Calibration(
+        id=str(uuid.uuid4()),
+        name=req.name,
+        state=JobState.queued,
+        request=req.model_dump(mode="json", exclude_none=False),
+        pulse_id=req.pulse_id,
+        attempts=0,
+        progress={"evaluations": 0, "max_evaluations": req.max_evaluations},
+        created_at=now,
+        updated_at=now,
+    )
     return repo.add_calibration(session=session, cal=cal)
 
 
@@ -92,8 +104,14 @@ def run_job(ctx: JobContext) -> None:
 
 def job_kind(settings: Settings) -> JobKind:
     """How the runner runs calibrations."""
-    return JobKind(KIND, Calibration, run_job, timeout=settings.calibration_timeout, attempts=settings.job_attempts,
-                   slots=settings.workers)
+    return JobKind(
+        KIND,
+        Calibration,
+        run_job,
+        timeout=settings.calibration_timeout,
+        attempts=settings.job_attempts,
+        slots=settings.workers,
+    )
 
 
 def get(*, session: Session, cal_id: str) -> Calibration:
@@ -106,9 +124,17 @@ def get(*, session: Session, cal_id: str) -> Calibration:
 
 def to_resource(cal: Calibration) -> dict[str, Any]:
     """The API representation of a calibration row."""
-    return {"id": cal.id, "name": cal.name, "state": cal.state.value, "done": cal.state in TERMINAL,
-            "created_at": as_utc(cal.created_at), "started_at": as_utc(cal.started_at),
-            "finished_at": as_utc(cal.finished_at), "request": cal.request, "progress": cal.progress,
-            "error": cal.error if cal.state == JobState.failed else None,
-            "result": cal.result if cal.state == JobState.succeeded else None,
-            "links": {"self": f"/v1/calibrations/{cal.id}", "pulse": f"/v1/pulses/{cal.pulse_id}"}}
+    return {
+        "id": cal.id,
+        "name": cal.name,
+        "state": cal.state.value,
+        "done": cal.state in TERMINAL,
+        "created_at": as_utc(cal.created_at),
+        "started_at": as_utc(cal.started_at),
+        "finished_at": as_utc(cal.finished_at),
+        "request": cal.request,
+        "progress": cal.progress,
+        "error": cal.error if cal.state == JobState.failed else None,
+        "result": cal.result if cal.state == JobState.succeeded else None,
+        "links": {"self": f"/v1/calibrations/{cal.id}", "pulse": f"/v1/pulses/{cal.pulse_id}"},
+    }

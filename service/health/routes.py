@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Health routes: the process is up; the database, its schema and the worker pool are ready."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The float64 matrix codec of stored histories, pulse channels and study rows: byte-shuffled, zstd-compressed."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Engine, sessions, the declarative base with a naming convention, and UTC timestamps."""
 
 from __future__ import annotations

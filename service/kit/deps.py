@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Request-scoped dependencies: the unit of work (the only place that commits), settings, the job runner."""
 
 from __future__ import annotations

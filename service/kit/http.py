@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """HTTP pieces shared by the routes: long-running-operation responses and the request-body limit."""
 
 from __future__ import annotations

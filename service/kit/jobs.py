@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Job rows: their states, the columns every job table has, and the queries the runner runs on any of them."""
 
 from __future__ import annotations
@@ -51,10 +52,16 @@ def claim(*, session: Session, table: JobTable, job_id: str, now: datetime) -> J
     """Start (or resume) a job: queued or running becomes running and counts an attempt; a job cancelled but not
     wound up stays cancelled; None if it is gone or finished."""
     res = session.execute(
-        update(table).where(table.id == job_id, table.state.in_(UNFINISHED))
-        .values(state=JobState.running, updated_at=now, attempts=table.attempts + 1,
-                started_at=func.coalesce(table.started_at, now))
-        .execution_options(synchronize_session=False))
+        update(table)
+        .where(table.id == job_id, table.state.in_(UNFINISHED))
+        .values(
+            state=JobState.running,
+            updated_at=now,
+            attempts=table.attempts + 1,
+            started_at=func.coalesce(table.started_at, now),
+        )
+        .execution_options(synchronize_session=False)
+    )
     if res.rowcount:  # type: ignore[attr-defined]
         return JobState.running
     row = session.execute(select(table.state, table.finished_at).where(table.id == job_id)).first()
@@ -63,14 +70,20 @@ def claim(*, session: Session, table: JobTable, job_id: str, now: datetime) -> J
 
 def unclaim(*, session: Session, table: JobTable, job_id: str, now: datetime, message: str | None = None) -> None:
     """Put a running job back in the queue without charging the attempt (it never ran to its end by its fault)."""
-    session.execute(update(table).where(table.id == job_id, table.state == JobState.running)
-                    .values(state=JobState.queued, updated_at=now, attempts=table.attempts - 1, message=message))
+    session.execute(
+        update(table)
+        .where(table.id == job_id, table.state == JobState.running)
+        .values(state=JobState.queued, updated_at=now, attempts=table.attempts - 1, message=message)
+    )
 
 
 def requeue(*, session: Session, table: JobTable, job_id: str, now: datetime, message: str) -> None:
     """Put a running job back in the queue; the attempt stays counted."""
-    session.execute(update(table).where(table.id == job_id, table.state == JobState.running)
-                    .values(state=JobState.queued, updated_at=now, message=message))
+    session.execute(
+        update(table)
+        .where(table.id == job_id, table.state == JobState.running)
+        .values(state=JobState.queued, updated_at=now, message=message)
+    )
 
 
 def attempts_of(*, session: Session, table: JobTable, job_id: str) -> int | None:
@@ -85,9 +98,17 @@ def state_of(*, session: Session, table: JobTable, job_id: str) -> JobState | No
 
 def mark_failed(*, session: Session, table: JobTable, job_id: str, problem: dict[str, Any], now: datetime) -> None:
     """Terminal failure with a problem document (a job that already finished keeps its outcome)."""
-    session.execute(update(table).where(table.id == job_id, table.state.in_(UNFINISHED))
-                    .values(state=JobState.failed, error=problem, finished_at=now, updated_at=now,
-                            message=str(problem.get("detail") or problem.get("title"))[:500]))
+    session.execute(
+        update(table)
+        .where(table.id == job_id, table.state.in_(UNFINISHED))
+        .values(
+            state=JobState.failed,
+            error=problem,
+            finished_at=now,
+            updated_at=now,
+            message=str(problem.get("detail") or problem.get("title"))[:500],
+        )
+    )
 
 
 def unfinished(*, session: Session, table: JobTable) -> list[tuple[str, int]]:

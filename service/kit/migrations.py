@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Alembic helpers and the schema check at start-up (the app never calls ``create_all``)."""
 
 from __future__ import annotations
@@ -60,4 +61,5 @@ def prepare_schema(settings: Settings, engine: Engine) -> None:
         return
     raise SchemaOutdated(
         f"the database is at migration {current or 'none'} but the code needs {head}: run `alembic upgrade head` "
-        "(or set CRASHLPM_MIGRATE_AT_START=true)")
+        "(or set CRASHLPM_MIGRATE_AT_START=true)"
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """AIP-158 paging: opaque signed page tokens, keyset cursors over (created_at, id), page sizes."""
 
 from __future__ import annotations
@@ -23,9 +24,18 @@ def sign(payload: bytes, secret: str) -> str:
 
 def invalid_token(what: str) -> InvalidScenario:
     """The 422 for a page token that was tampered with or belongs elsewhere."""
-    return InvalidScenario(f"page_token is not valid for this {what}", errors=[
-        {"source": "query", "pointer": "/page_token", "field": "page_token", "detail": "invalid page token",
-         "code": "invalid_page_token"}])
+    return InvalidScenario(
+        f"page_token is not valid for this {what}",
+        errors=[
+            {
+                "source": "query",
+                "pointer": "/page_token",
+                "field": "page_token",
+                "detail": "invalid page token",
+                "code": "invalid_page_token",
+            }
+        ],
+    )
 
 
 def seal(value: object, secret: str) -> str:
@@ -68,8 +78,9 @@ def decode_cursor(token: str, filters: str, secret: str) -> tuple[datetime, str]
     return at, str(sid)
 
 
-def page_cursor(settings: Settings, page_size: int, page_token: str,
-                filters: str) -> tuple[int, tuple[datetime, str] | None]:
+def page_cursor(
+    settings: Settings, page_size: int, page_token: str, filters: str
+) -> tuple[int, tuple[datetime, str] | None]:
     """The page size (default, capped) and the keyset cursor of a list request."""
     size = min(page_size or settings.default_page_size, settings.max_page_size)
     return size, decode_cursor(page_token, filters, settings.page_token_secret) if page_token else None

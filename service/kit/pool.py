@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The worker pool: a process pool (or a Dask cluster) with per-task time limits, lost-worker detection and rebuilds."""
 
 from __future__ import annotations
@@ -101,8 +102,9 @@ def process_pool(workers: int, database_url: str, warm_up: str | None = None) ->
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     ctx = multiprocessing.get_context("forkserver")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=init_worker,
-                               initargs=(database_url, warm_up))
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=init_worker, initargs=(database_url, warm_up)
+    )
 
 
 def _dask_init(database_url: str, warm_up: str | None) -> Any:
@@ -140,8 +142,10 @@ class DaskExecutor(Executor):
 
 def dask_pool(address: Any, warm_up: str | None = None) -> ExecutorFactory:
     """Executor factory for a Dask scheduler address (or a ``distributed.Client``)."""
+
     def factory(workers: int, database_url: str) -> Executor:
         return DaskExecutor(address, database_url, warm_up)
+
     return factory
 
 
@@ -165,8 +169,15 @@ class WorkerPool:
     retried without charge. ``clock`` is injectable so that tests can move time instead of waiting for it.
     """
 
-    def __init__(self, factory: ExecutorFactory, *, workers: int, database_url: str,
-                 clock: Clock = time.monotonic, tick: float = 0.05) -> None:
+    def __init__(
+        self,
+        factory: ExecutorFactory,
+        *,
+        workers: int,
+        database_url: str,
+        clock: Clock = time.monotonic,
+        tick: float = 0.05,
+    ) -> None:
         self.factory, self.workers, self.database_url = factory, workers, database_url
         self.clock, self.tick = clock, tick
         self.rebuilds = 0

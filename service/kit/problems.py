@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """RFC 9457 problem documents: the domain errors, their schema, and the handlers that render every error."""
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ class Problem(BaseModel):
 
 #: the ``responses=`` of a route: its problem documents in the OpenAPI description
 PROBLEMS: dict[int | str, dict[str, Any]] = {
-    code: {"model": Problem, "content": {"application/problem+json": {}}} for code in (404, 409, 413, 415, 422, 503)}
+    code: {"model": Problem, "content": {"application/problem+json": {}}} for code in (404, 409, 413, 415, 422, 503)
+}
 
 
 class FastJSON(JSONResponse):
@@ -49,8 +51,7 @@ class ProblemError(Exception):
     type = "about:blank"
     title = "Bad request"
 
-    def __init__(self, detail: str | None = None, *, errors: list[dict[str, Any]] | None = None,
-                 **extra: Any) -> None:
+    def __init__(self, detail: str | None = None, *, errors: list[dict[str, Any]] | None = None, **extra: Any) -> None:
         super().__init__(detail or self.title)
         self.detail = detail
         self.errors = errors
@@ -116,8 +117,15 @@ def _validation_errors(exc: RequestValidationError) -> list[dict[str, Any]]:
     for err in exc.errors():
         loc = list(err.get("loc", ()))
         source = loc.pop(0) if loc and loc[0] in ("body", "query", "path", "header") else "body"
-        out.append({"source": source, "pointer": pointer(loc), "field": ".".join(map(str, loc)) or source,
-                    "detail": err.get("msg", "invalid"), "code": err.get("type", "invalid")})
+        out.append(
+            {
+                "source": source,
+                "pointer": pointer(loc),
+                "field": ".".join(map(str, loc)) or source,
+                "detail": err.get("msg", "invalid"),
+                "code": err.get("type", "invalid"),
+            }
+        )
     return out
 
 
@@ -132,21 +140,46 @@ def add_exception_handlers(app: FastAPI) -> None:
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
         errors = _validation_errors(exc)
         fields = ", ".join(e["field"] for e in errors[:5])
-        return problem_response({
-            "type": TYPE_BASE + "invalid-request", "title": "Invalid request", "status": 422,
-            "detail": f"invalid field(s): {fields}", "instance": str(request.url.path), "errors": errors})
+        return problem_response(
+            {
+                "type": TYPE_BASE + "invalid-request",
+                "title": "Invalid request",
+                "status": 422,
+                "detail": f"invalid field(s): {fields}",
+                "instance": str(request.url.path),
+                "errors": errors,
+            }
+        )
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        titles = {404: "Not found", 405: "Method not allowed", 406: "Not acceptable", 413: "Request body too large",
-                  415: "Unsupported media type"}
-        return problem_response({"type": "about:blank", "title": titles.get(exc.status_code, "Error"),
-                                 "status": exc.status_code, "detail": str(exc.detail),
-                                 "instance": str(request.url.path)},
-                                headers=getattr(exc, "headers", None))
+        titles = {
+            404: "Not found",
+            405: "Method not allowed",
+            406: "Not acceptable",
+            413: "Request body too large",
+            415: "Unsupported media type",
+        }
+        return problem_response(
+            {
+                "type": "about:blank",
+                "title": titles.get(exc.status_code, "Error"),
+                "status": exc.status_code,
+                "detail": str(exc.detail),
+                "instance": str(request.url.path),
+            },
+            headers=getattr(exc, "headers", None),
+        )
 
     @app.exception_handler(Exception)
     async def _unexpected(request: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error on %s", request.url.path)
-        return problem_response({"type": TYPE_BASE + "internal", "title": "Internal error", "status": 500,
-                                 "detail": "unexpected error; it has been logged", "instance": str(request.url.path)})
+        return problem_response(
+            {
+                "type": TYPE_BASE + "internal",
+                "title": "Internal error",
+                "status": 500,
+                "detail": "unexpected error; it has been logged",
+                "instance": str(request.url.path),
+            }
+        )

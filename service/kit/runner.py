@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The one job runner: simulations, calibrations and studies share its queue, retry and time-limit policy,
 recovery at start and cancel path. The job row is the source of truth; the runner only keeps it moving.
 
@@ -91,8 +92,9 @@ class JobRunner:
     def __init__(self, sessions: sessionmaker[Session], pool: WorkerPool, kinds: Sequence[JobKind]) -> None:
         self.sessions, self.pool = sessions, pool
         self.kinds = {k.name: k for k in kinds}
-        self._threads = {k.name: ThreadPoolExecutor(max_workers=k.slots, thread_name_prefix=f"job-{k.name}")
-                         for k in kinds}
+        self._threads = {
+            k.name: ThreadPoolExecutor(max_workers=k.slots, thread_name_prefix=f"job-{k.name}") for k in kinds
+        }
         self._events: dict[str, threading.Event] = {}  # one per job queued or running here
         self._cancels: set[str] = set()
         self._lock = threading.Lock()
@@ -108,8 +110,13 @@ class JobRunner:
                 rows = jobs.unfinished(session=s, table=kind.table)
             for job_id, attempts in rows:
                 if attempts >= kind.attempts:
-                    self._fail(kind, job_id, "interrupted", "Job interrupted",
-                               f"the service stopped while this job was running, {attempts} times")
+                    self._fail(
+                        kind,
+                        job_id,
+                        "interrupted",
+                        "Job interrupted",
+                        f"the service stopped while this job was running, {attempts} times",
+                    )
                 else:
                     self.submit(kind.name, job_id)
             recovered += len(rows)
@@ -210,8 +217,9 @@ class JobRunner:
             return self._lost(kind, job_id, exc.collateral)
         except PoolUnavailable:
             if not self.stopping:
-                self._fail(kind, job_id, "pool-unavailable", "Worker pool unavailable",
-                           "the worker pool could not be started")
+                self._fail(
+                    kind, job_id, "pool-unavailable", "Worker pool unavailable", "the worker pool could not be started"
+                )
         except Exception as exc:
             if self.stopping:
                 return False  # interrupted by the shutdown: recovered at the next start
@@ -232,8 +240,13 @@ class JobRunner:
             if used < kind.attempts:
                 jobs.requeue(session=s, table=kind.table, job_id=job_id, now=now, message="worker died; retrying")
                 return True
-        self._fail(kind, job_id, "worker-crashed", "Worker crashed",
-                   f"the worker process died {used} times while running this job")
+        self._fail(
+            kind,
+            job_id,
+            "worker-crashed",
+            "Worker crashed",
+            f"the worker process died {used} times while running this job",
+        )
         return False
 
     def _fail(self, kind: JobKind, job_id: str, code: str, title: str, detail: str) -> None:

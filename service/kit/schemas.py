@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Base model and error helpers shared by every domain's schemas."""
 
 from __future__ import annotations

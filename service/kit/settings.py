@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The service's settings: one class, read from ``CRASHLPM_*`` environment variables."""
 
 from __future__ import annotations
@@ -32,23 +33,27 @@ class Settings(BaseSettings):
     max_study_scenarios: int = Field(2_000_000, ge=1, description="Most scenarios per study")
     study_chunk_rows: int = Field(2048, ge=16, le=1_000_000, description="Scenarios per evaluated and stored chunk")
     concurrent_studies: int = Field(1, ge=1, le=16, description="Studies run at once (each uses the whole pool)")
-    dask_scheduler: str | None = Field(None, description="Dask scheduler address (tcp://host:8786): run the pool "
-                                                         "on that cluster instead of local processes")
+    dask_scheduler: str | None = Field(
+        None,
+        description="Dask scheduler address (tcp://host:8786): run the pool on that cluster instead of local processes",
+    )
     default_page_size: int = Field(20, ge=1)
     max_page_size: int = Field(100, ge=1)
     page_token_secret: str = DEFAULT_SECRET
     reuse_results: bool = Field(True, description="Identical scenarios reuse a stored result")
     migrate_at_start: bool | None = Field(
-        None, description="Upgrade the database to the newest migration at start-up (default: on for SQLite, off "
-                          "for Postgres, where the service refuses to start on an outdated schema)")
+        None,
+        description="Upgrade the database to the newest migration at start-up (default: on for SQLite, off "
+        "for Postgres, where the service refuses to start on an outdated schema)",
+    )
 
     @field_validator("database_url")
     @classmethod
     def _normalise_url(cls, v: str) -> str:
         if v.startswith("postgres://"):
-            v = "postgresql://" + v[len("postgres://"):]
+            v = "postgresql://" + v[len("postgres://") :]
         if v.startswith("postgresql://"):
-            v = "postgresql+psycopg://" + v[len("postgresql://"):]
+            v = "postgresql+psycopg://" + v[len("postgresql://") :]
         if not (v.startswith("sqlite") or v.startswith("postgresql+psycopg://")):
             raise ValueError("database_url must be a sqlite:/// or postgresql:// URL")
         return v

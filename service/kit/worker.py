@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """State of a worker process: its own database engine, and the numerics warmed up once."""
 
 from __future__ import annotations

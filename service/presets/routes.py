@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Preset routes: the named scenarios."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A named scenario."""
 
 from __future__ import annotations

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tables: measured pulses and their channels."""
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ class Pulse(Base):
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), index=True)
 
     channels: Mapped[list[PulseChannel]] = relationship(
-        cascade="all, delete-orphan", passive_deletes=True, order_by="PulseChannel.position")
+        cascade="all, delete-orphan", passive_deletes=True, order_by="PulseChannel.position"
+    )
 
     __table_args__ = (Index("ix_pulses_created_at_id", "created_at", "id"),)
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Parsing pulse uploads: JSON, two-column CSV and NHTSA EV5 headers with channel files; every defect a 422."""
 
 from __future__ import annotations
@@ -63,22 +64,29 @@ def unit_scale(unit: str, pointer: str, field: str) -> float:
 def check_series(t: np.ndarray, a: np.ndarray, *, where: str, settings: Settings) -> None:
     """Finite, equally long, strictly increasing and within the sample limit."""
     if t.size != a.size:
-        raise invalid(f"{where}: {a.size} acceleration values for {t.size} times", f"/{where}", where,
-                      "length_mismatch")
+        raise invalid(
+            f"{where}: {a.size} acceleration values for {t.size} times", f"/{where}", where, "length_mismatch"
+        )
     if t.size > settings.max_pulse_samples:
-        raise invalid(f"{where}: {t.size} samples exceed the limit of {settings.max_pulse_samples}", f"/{where}",
-                      where, "too_many_samples")
+        raise invalid(
+            f"{where}: {t.size} samples exceed the limit of {settings.max_pulse_samples}",
+            f"/{where}",
+            where,
+            "too_many_samples",
+        )
     if t.size < 2:
         raise invalid(f"{where}: at least 2 samples are needed", f"/{where}", where, "too_few_samples")
     bad = np.flatnonzero(~(np.isfinite(t) & np.isfinite(a)))
     if bad.size:
-        raise invalid(f"{where}: sample {int(bad[0])} is not a finite number", f"/{where}/{int(bad[0])}", where,
-                      "not_finite")
+        raise invalid(
+            f"{where}: sample {int(bad[0])} is not a finite number", f"/{where}/{int(bad[0])}", where, "not_finite"
+        )
     steps = np.flatnonzero(~(np.diff(t) > 0))
     if steps.size:
         i = int(steps[0]) + 1
-        raise invalid(f"{where}: time is not strictly increasing at sample {i}", f"/{where}/{i}", where,
-                      "non_monotonic")
+        raise invalid(
+            f"{where}: time is not strictly increasing at sample {i}", f"/{where}/{i}", where, "non_monotonic"
+        )
 
 
 def from_json(upload: PulseUpload, settings: Settings) -> ParsedPulse:
@@ -86,8 +94,9 @@ def from_json(upload: PulseUpload, settings: Settings) -> ParsedPulse:
     t = np.asarray(upload.time, dtype=float)
     a = np.asarray(upload.acceleration, dtype=float) * unit_scale(upload.unit, "/unit", "unit")
     if t.size > settings.max_pulse_samples:
-        raise invalid(f"{t.size} samples exceed the limit of {settings.max_pulse_samples}", "/time", "time",
-                      "too_many_samples")
+        raise invalid(
+            f"{t.size} samples exceed the limit of {settings.max_pulse_samples}", "/time", "time", "too_many_samples"
+        )
     ch = ChannelData("acceleration", upload.description, upload.unit, t, a)
     return ParsedPulse(upload.name, "json", upload.impact_speed, upload.test_mass, {}, [ch])
 
@@ -99,8 +108,9 @@ def _number(text: str) -> float | None:
         return None
 
 
-def from_csv(text: str, *, name: str, unit: str, impact_speed: float, test_mass: float | None,
-             settings: Settings) -> ParsedPulse:
+def from_csv(
+    text: str, *, name: str, unit: str, impact_speed: float, test_mass: float | None, settings: Settings
+) -> ParsedPulse:
     """Two columns, time [s] and acceleration in ``unit``; an optional header row; ',', ';' or tab separated."""
     scale = unit_scale(unit, "/unit", "unit")
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
@@ -112,14 +122,22 @@ def from_csv(text: str, *, name: str, unit: str, impact_speed: float, test_mass:
     if len(rows[0]) == 2 and (_number(rows[0][0]) is None or _number(rows[0][1]) is None):
         start = 1  # a header row
     if len(rows) - start > settings.max_pulse_samples:
-        raise invalid(f"{len(rows) - start} samples exceed the limit of {settings.max_pulse_samples}", "/body",
-                      "body", "too_many_samples")
+        raise invalid(
+            f"{len(rows) - start} samples exceed the limit of {settings.max_pulse_samples}",
+            "/body",
+            "body",
+            "too_many_samples",
+        )
     t, a = np.empty(len(rows) - start), np.empty(len(rows) - start)
     for k, row in enumerate(rows[start:]):
         line = k + start + 1
         if len(row) != 2:
-            raise invalid(f"line {line}: expected 2 columns (time, acceleration), got {len(row)}",
-                          f"/line/{line}", f"line {line}", "wrong_columns")
+            raise invalid(
+                f"line {line}: expected 2 columns (time, acceleration), got {len(row)}",
+                f"/line/{line}",
+                f"line {line}",
+                "wrong_columns",
+            )
         x, y = _number(row[0]), _number(row[1])
         if x is None or y is None:
             raise invalid(f"line {line}: not a number", f"/line/{line}", f"line {line}", "not_a_number")
@@ -174,8 +192,14 @@ def parse_ev5_header(text: str) -> tuple[dict[str, Any], float, float | None, di
     test = sec["TEST"][0]
     if len(test) < 15:
         raise invalid("the EV5 TEST row has too few fields", "/header", "header", "bad_header")
-    meta: dict[str, Any] = {"title": test[1], "date": test[3], "laboratory": test[4], "test_reference": test[6],
-                            "test_type": test[7], "configuration": test[8]}
+    meta: dict[str, Any] = {
+        "title": test[1],
+        "date": test[3],
+        "laboratory": test[4],
+        "test_reference": test[6],
+        "test_type": test[7],
+        "configuration": test[8],
+    }
     speed_kmh = _number(test[14])
     vehicle = sec.get("VEHICLE") or []
     mass = None
@@ -190,9 +214,18 @@ def parse_ev5_header(text: str) -> tuple[dict[str, Any], float, float | None, di
         if curve is None or nfp is None or nlp is None or delt is None or delt <= 0:
             continue
         channels[int(curve)] = Ev5Channel(
-            vehicle=row[0], curve=int(curve), sensor=row[2], axis=row[5], unit=row[7],
-            initial_velocity=_number(row[13]), first_index=int(nfp), last_index=int(nlp), interval=delt * 1e-6,
-            status=row[17], description=row[-1])
+            vehicle=row[0],
+            curve=int(curve),
+            sensor=row[2],
+            axis=row[5],
+            unit=row[7],
+            initial_velocity=_number(row[13]),
+            first_index=int(nfp),
+            last_index=int(nlp),
+            interval=delt * 1e-6,
+            status=row[17],
+            description=row[-1],
+        )
     if not channels:
         raise invalid("the EV5 header lists no instrumentation channels", "/header", "header", "no_channels")
     if speed_kmh is None or not speed_kmh > 0:
@@ -217,8 +250,12 @@ def parse_channel_file(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
     for k, ln in enumerate(lines):
         parts = ln.replace(",", " ").split()
         if len(parts) != 2:
-            raise invalid(f"{where} line {k + 1}: expected 2 columns (time, value), got {len(parts)}",
-                          f"/{where}/line/{k + 1}", where, "wrong_columns")
+            raise invalid(
+                f"{where} line {k + 1}: expected 2 columns (time, value), got {len(parts)}",
+                f"/{where}/line/{k + 1}",
+                where,
+                "wrong_columns",
+            )
         x, v = _number(parts[0]), _number(parts[1])
         if x is None or v is None:
             raise invalid(f"{where} line {k + 1}: not a number", f"/{where}/line/{k + 1}", where, "not_a_number")
@@ -232,24 +269,40 @@ def from_ev5(header: str, files: list[tuple[str, str]], *, name: str | None, set
     if not files:
         raise invalid("upload at least one channel file", "/channels", "channels", "no_channels")
     if len(files) > settings.max_pulse_channels:
-        raise invalid(f"{len(files)} channel files exceed the limit of {settings.max_pulse_channels}",
-                      "/channels", "channels", "too_many_channels")
+        raise invalid(
+            f"{len(files)} channel files exceed the limit of {settings.max_pulse_channels}",
+            "/channels",
+            "channels",
+            "too_many_channels",
+        )
     channels: list[ChannelData] = []
     for i, (filename, text) in enumerate(files):
         where = f"channels/{i}"
         curve = _curve_of(filename)
         if curve is None or curve not in rows:
-            raise invalid(f"{filename!r}: no INSTRUMENTATION row for this channel number (files are named "
-                          "<test>.<curve number>, e.g. v10146.093)", f"/{where}", where, "unknown_channel")
+            raise invalid(
+                f"{filename!r}: no INSTRUMENTATION row for this channel number (files are named "
+                "<test>.<curve number>, e.g. v10146.093)",
+                f"/{where}",
+                where,
+                "unknown_channel",
+            )
         row = rows[curve]
         scale = unit_scale(row.unit, f"/{where}", where)
         t, y = parse_channel_file(text, where)
         check_series(t, y, where=where, settings=settings)
         t0 = row.first_index * row.interval
-        if not (math.isclose(t[0], t0, abs_tol=0.5 * row.interval)
-                and np.allclose(np.diff(t), row.interval, rtol=1e-3, atol=1e-9)):
-            raise invalid(f"{filename!r}: its time column does not match the header (first sample {t0:g} s, "
-                          f"interval {row.interval:g} s)", f"/{where}", where, "header_mismatch")
+        if not (
+            math.isclose(t[0], t0, abs_tol=0.5 * row.interval)
+            and np.allclose(np.diff(t), row.interval, rtol=1e-3, atol=1e-9)
+        ):
+            raise invalid(
+                f"{filename!r}: its time column does not match the header (first sample {t0:g} s, "
+                f"interval {row.interval:g} s)",
+                f"/{where}",
+                where,
+                "header_mismatch",
+            )
         cname = f"{curve:03d}"
         if any(c.name == cname for c in channels):
             raise invalid(f"channel {cname} is uploaded twice", f"/{where}", where, "duplicate_channel")

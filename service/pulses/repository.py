@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Pulse queries. Functions only add/flush; the caller's unit of work commits."""
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ def get_pulse(*, session: Session, pulse_id: str) -> Pulse | None:
     return session.get(Pulse, pulse_id)
 
 
-def list_pulses(*, session: Session, name: str | None = None, cursor: tuple[datetime, str] | None = None,
-                limit: int = 20) -> list[Pulse]:
+def list_pulses(
+    *, session: Session, name: str | None = None, cursor: tuple[datetime, str] | None = None, limit: int = 20
+) -> list[Pulse]:
     """Newest first, keyset-paginated after ``cursor`` (created_at, id)."""
     q = select(Pulse)
     if name is not None:

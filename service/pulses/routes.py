@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Pulse routes: upload (JSON, CSV, EV5), list, fetch, delete, severity metrics."""
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import UploadFile
 
-from ..kit.csv import to_csv
+from ..kit.csv_export import to_csv
 from ..kit.deps import SessionDep, SettingsDep
 from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario, UnsupportedMedia
@@ -28,17 +29,31 @@ UPLOAD_BODY = {
     "required": True,
     "content": {
         "application/json": {"schema": PulseUpload.model_json_schema(ref_template="#/components/schemas/{model}")},
-        "text/csv": {"schema": {"type": "string", "description": "Two columns: time [s], acceleration in ?unit= "
-                                                                  "(optional header row). Query: name, unit, "
-                                                                  "impact_speed [m/s], test_mass [kg]"}},
-        "multipart/form-data": {"schema": {
-            "type": "object", "required": ["header", "channels"],
-            "properties": {
-                "header": {"type": "string", "format": "binary", "description": "The NHTSA .EV5 header"},
-                "channels": {"type": "array", "items": {"type": "string", "format": "binary"},
-                             "description": "Channel files named <test>.<curve number> (e.g. v10146.093)"},
-                "name": {"type": "string", "description": "Label (default: the test title)"}}}},
-    }}
+        "text/csv": {
+            "schema": {
+                "type": "string",
+                "description": "Two columns: time [s], acceleration in ?unit= "
+                "(optional header row). Query: name, unit, "
+                "impact_speed [m/s], test_mass [kg]",
+            }
+        },
+        "multipart/form-data": {
+            "schema": {
+                "type": "object",
+                "required": ["header", "channels"],
+                "properties": {
+                    "header": {"type": "string", "format": "binary", "description": "The NHTSA .EV5 header"},
+                    "channels": {
+                        "type": "array",
+                        "items": {"type": "string", "format": "binary"},
+                        "description": "Channel files named <test>.<curve number> (e.g. v10146.093)",
+                    },
+                    "name": {"type": "string", "description": "Label (default: the test title)"},
+                },
+            }
+        },
+    },
+}
 
 
 def _validation(exc: ValidationError) -> RequestValidationError:
@@ -55,10 +70,13 @@ async def _text(upload: Any, where: str) -> str:
         return raw.decode("latin-1")
 
 
-@router.post("", status_code=201, response_model=PulseResource, openapi_extra={"requestBody": UPLOAD_BODY},
-             responses=PROBLEMS)
+@router.post(
+    "", status_code=201, response_model=PulseResource, openapi_extra={"requestBody": UPLOAD_BODY}, responses=PROBLEMS
+)
 async def create_pulse(
-    request: Request, session: SessionDep, settings: SettingsDep,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
     name: Annotated[str, Query(max_length=200, description="CSV: label")] = "pulse",
     unit: Annotated[str | None, Query(max_length=16, description="CSV: 'g' or 'm/s^2'")] = None,
     impact_speed: Annotated[float | None, Query(ge=0, le=100, description="CSV: speed at t = 0 [m/s]")] = None,
@@ -75,24 +93,39 @@ async def create_pulse(
     elif ctype in ("text/csv", "text/plain"):
         missing = [k for k, v in (("unit", unit), ("impact_speed", impact_speed)) if v is None]
         if missing:
-            raise InvalidScenario(f"a CSV upload needs the query parameter(s) {', '.join(missing)}", errors=[
-                {"source": "query", "pointer": f"/{k}", "field": k, "detail": "required for CSV",
-                 "code": "missing"} for k in missing])
+            raise InvalidScenario(
+                f"a CSV upload needs the query parameter(s) {', '.join(missing)}",
+                errors=[
+                    {"source": "query", "pointer": f"/{k}", "field": k, "detail": "required for CSV", "code": "missing"}
+                    for k in missing
+                ],
+            )
         assert unit is not None and impact_speed is not None
         text = (await request.body()).decode("utf-8", errors="replace")
-        parsed = await run_in_threadpool(parsing.from_csv, text, name=name, unit=unit, impact_speed=impact_speed,
-                                         test_mass=test_mass, settings=settings)
+        parsed = await run_in_threadpool(
+            parsing.from_csv,
+            text,
+            name=name,
+            unit=unit,
+            impact_speed=impact_speed,
+            test_mass=test_mass,
+            settings=settings,
+        )
     elif ctype == "multipart/form-data":
         async with request.form(max_files=settings.max_pulse_channels + 1) as form:
             if "header" not in form:
-                raise parsing.invalid("the EV5 header file (form field 'header') is missing", "/header", "header",
-                                 "no_header")
+                raise parsing.invalid(
+                    "the EV5 header file (form field 'header') is missing", "/header", "header", "no_header"
+                )
             header = await _text(form["header"], "header")
-            files = [(getattr(f, "filename", None) or "", await _text(f, f"channels/{i}"))
-                     for i, f in enumerate(form.getlist("channels"))]
+            files = [
+                (getattr(f, "filename", None) or "", await _text(f, f"channels/{i}"))
+                for i, f in enumerate(form.getlist("channels"))
+            ]
             label = form.get("name")
-        parsed = await run_in_threadpool(parsing.from_ev5, header, files,
-                                         name=label if isinstance(label, str) else None, settings=settings)
+        parsed = await run_in_threadpool(
+            parsing.from_ev5, header, files, name=label if isinstance(label, str) else None, settings=settings
+        )
     else:
         raise UnsupportedMedia(f"send application/json, text/csv or multipart/form-data, not {ctype or 'nothing'}")
     pulse = await run_in_threadpool(pl.store, session=session, parsed=parsed)
@@ -102,7 +135,8 @@ async def create_pulse(
 
 @router.get("", response_model=PulseList, responses=PROBLEMS)
 def list_pulses(
-    session: SessionDep, settings: SettingsDep,
+    session: SessionDep,
+    settings: SettingsDep,
     page_size: Annotated[int, Query(ge=0, description="Results per page (0 = default, capped)")] = 0,
     page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
     name: Annotated[str | None, Query(max_length=200)] = None,
@@ -112,8 +146,7 @@ def list_pulses(
     size, cursor = page_cursor(settings, page_size, page_token, filters)
     rows = repo.list_pulses(session=session, name=name, cursor=cursor, limit=size + 1)
     nxt = next_page_token(rows, size, filters, settings)
-    return PulseList(pulses=[PulseResource.model_validate(pl.to_resource(r)) for r in rows[:size]],
-                     next_page_token=nxt)
+    return PulseList(pulses=[PulseResource.model_validate(pl.to_resource(r)) for r in rows[:size]], next_page_token=nxt)
 
 
 @router.get("/{pulse_id}", response_model=PulseResource, responses=PROBLEMS)
@@ -122,11 +155,17 @@ def get_pulse(pulse_id: PulseID, session: SessionDep) -> PulseResource:
     return PulseResource.model_validate(pl.to_resource(pl.get(session=session, pulse_id=pulse_id)))
 
 
-@router.get("/{pulse_id}/data", response_model=PulseData, responses={
-    200: {"content": {"text/csv": {}}, "description": "JSON, or CSV of one channel (time, acceleration)"},
-    **PROBLEMS})
+@router.get(
+    "/{pulse_id}/data",
+    response_model=PulseData,
+    responses={
+        200: {"content": {"text/csv": {}}, "description": "JSON, or CSV of one channel (time, acceleration)"},
+        **PROBLEMS,
+    },
+)
 def get_pulse_data(
-    pulse_id: PulseID, session: SessionDep,
+    pulse_id: PulseID,
+    session: SessionDep,
     channels: Annotated[str | None, Query(description="Comma-separated channel names (default all)")] = None,
     format: Annotated[Literal["json", "csv"], Query(description="CSV needs exactly one channel")] = "json",
 ) -> Response:
@@ -136,12 +175,14 @@ def get_pulse_data(
     series = {c.name: pl.samples(c) for c in chans}
     if format == "csv":
         if len(series) != 1:
-            raise parsing.invalid("CSV holds one channel: name it with ?channels=", "/channels", "channels",
-                             "one_channel", "query")
-        (label, (t, a)), = series.items()
+            raise parsing.invalid(
+                "CSV holds one channel: name it with ?channels=", "/channels", "channels", "one_channel", "query"
+            )
+        ((label, (t, a)),) = series.items()
         return PlainTextResponse(to_csv(t, {label: a}), media_type="text/csv")
-    return FastJSON({"time": {k: t for k, (t, _) in series.items()},
-                     "acceleration": {k: a for k, (_, a) in series.items()}})
+    return FastJSON(
+        {"time": {k: t for k, (t, _) in series.items()}, "acceleration": {k: a for k, (_, a) in series.items()}}
+    )
 
 
 @router.delete("/{pulse_id}", status_code=204, responses=PROBLEMS)
@@ -153,12 +194,14 @@ def delete_pulse(pulse_id: PulseID, session: SessionDep) -> Response:
 
 @router.get("/{pulse_id}/metrics", response_model=SeverityReport, responses=PROBLEMS)
 def pulse_metrics(
-    pulse_id: PulseID, session: SessionDep,
+    pulse_id: PulseID,
+    session: SessionDep,
     channels: Annotated[str | None, Query(description="Comma-separated channel names (default all)")] = None,
     mean: Annotated[bool, Query(description="Also the sample-by-sample mean of the selected channels")] = False,
     cfc: Annotated[Cfc, Query(description="CFC of the peak deceleration")] = "60",
-    integration_cfc: Annotated[Cfc, Query(description="CFC before integration to velocity and crush (delta-v, "
-                                                       "crush, rebound, ESW, OLC)")] = "180",
+    integration_cfc: Annotated[
+        Cfc, Query(description="CFC before integration to velocity and crush (delta-v, crush, rebound, ESW, OLC)")
+    ] = "180",
     clip_cfc: Annotated[Cfc, Query(description="CFC of the 3 ms clips")] = "180",
     hic_cfc: Annotated[Cfc, Query(description="CFC of HIC15/HIC36")] = "1000",
     asi_cfc: Annotated[Cfc, Query(description="CFC before the ASI's EN 1317 13 Hz low-pass")] = "180",
@@ -168,7 +211,18 @@ def pulse_metrics(
     """Crash-severity metrics of a stored pulse; each metric records the filter class it used."""
     p = pl.get(session=session, pulse_id=pulse_id)
     wanted = [c.strip() for c in channels.split(",") if c.strip()] if channels else None
-    report = pulse_severity(p, channels=wanted, mean=mean, constants=constants, bias=bias, cfcs={
-        "cfc": cfc, "integration_cfc": integration_cfc, "clip_cfc": clip_cfc, "hic_cfc": hic_cfc,
-        "asi_cfc": asi_cfc})
+    report = pulse_severity(
+        p,
+        channels=wanted,
+        mean=mean,
+        constants=constants,
+        bias=bias,
+        cfcs={
+            "cfc": cfc,
+            "integration_cfc": integration_cfc,
+            "clip_cfc": clip_cfc,
+            "hic_cfc": hic_cfc,
+            "asi_cfc": asi_cfc,
+        },
+    )
     return SeverityReport.model_validate(report)

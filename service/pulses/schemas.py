@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Measured pulses and crash-severity reports: uploads, stored resources, metrics."""
 
 from __future__ import annotations
@@ -17,19 +18,36 @@ Finite = Annotated[float, Field(allow_inf_nan=False)]
 class PulseUpload(Strict):
     """One measured channel as JSON: vehicle longitudinal acceleration against time."""
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
-        "name": "square 20 g", "unit": "g", "impact_speed": 15.6, "time": [-0.001, 0.0, 0.0001, 0.08, 0.0801, 0.1],
-        "acceleration": [0.0, 0.0, -20.0, -20.0, 0.0, 0.0]}]})
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "name": "square 20 g",
+                    "unit": "g",
+                    "impact_speed": 15.6,
+                    "time": [-0.001, 0.0, 0.0001, 0.08, 0.0801, 0.1],
+                    "acceleration": [0.0, 0.0, -20.0, -20.0, 0.0, 0.0],
+                }
+            ]
+        },
+    )
 
     name: str = Field("pulse", min_length=1, max_length=200, description="Free label")
-    time: list[Finite] = Field(min_length=2, description="Sample times [s], strictly increasing; t = 0 at first "
-                                                          "contact, earlier samples are pre-impact")
-    acceleration: list[Finite] = Field(min_length=2, description="Longitudinal acceleration along the vehicle's "
-                                                                  "forward axis (negative in a frontal crash), in "
-                                                                  "`unit`")
+    time: list[Finite] = Field(
+        min_length=2,
+        description="Sample times [s], strictly increasing; t = 0 at first contact, earlier samples are pre-impact",
+    )
+    acceleration: list[Finite] = Field(
+        min_length=2,
+        description="Longitudinal acceleration along the vehicle's "
+        "forward axis (negative in a frontal crash), in "
+        "`unit`",
+    )
     unit: AccelerationUnit = Field(description="Unit of `acceleration`: 'g' (9.80665 m/s^2) or 'm/s^2'")
-    impact_speed: float = Field(ge=0, le=100, allow_inf_nan=False, description="Speed at t = 0 toward the "
-                                                                                "obstacle [m/s]")
+    impact_speed: float = Field(
+        ge=0, le=100, allow_inf_nan=False, description="Speed at t = 0 toward the obstacle [m/s]"
+    )
     test_mass: float | None = Field(None, gt=0, le=1e6, allow_inf_nan=False, description="Test mass [kg]")
     description: str = Field("", max_length=500, description="Channel description")
 
@@ -37,13 +55,19 @@ class PulseUpload(Strict):
     def _shape(self) -> PulseUpload:
         errors: list[InitErrorDetails] = []
         if len(self.acceleration) != len(self.time):
-            errors.append(field_error(("acceleration",), "length_mismatch",
-                                       f"{len(self.acceleration)} values for {len(self.time)} times",
-                                       len(self.acceleration)))
+            errors.append(
+                field_error(
+                    ("acceleration",),
+                    "length_mismatch",
+                    f"{len(self.acceleration)} values for {len(self.time)} times",
+                    len(self.acceleration),
+                )
+            )
         for i in range(1, len(self.time)):
             if not self.time[i] > self.time[i - 1]:
-                errors.append(field_error(("time", i), "non_monotonic", "time must be strictly increasing",
-                                           self.time[i]))
+                errors.append(
+                    field_error(("time", i), "non_monotonic", "time must be strictly increasing", self.time[i])
+                )
                 break
         if errors:
             raise ValidationError.from_exception_data("PulseUpload", errors)
@@ -109,6 +133,7 @@ class SeverityReport(BaseModel):
     settings: dict[str, Any] = Field(description="Filter classes, corner constants and bias removal used")
     channels: dict[str, dict[str, SeverityMetricModel]] = Field(
         description="Per channel (or 'mean'): peak_deceleration [m/s^2], delta_v [m/s], time_of_zero_velocity "
-                    "[s], dynamic_crush [m], rebound_velocity [m/s], coefficient_of_restitution [-], "
-                    "equivalent_square_wave [m/s^2], olc [m/s^2], clip3ms_continuous/cumulative [m/s^2], "
-                    "hic15/hic36 [-], asi [-]")
+        "[s], dynamic_crush [m], rebound_velocity [m/s], coefficient_of_restitution [-], "
+        "equivalent_square_wave [m/s^2], olc [m/s^2], clip3ms_continuous/cumulative [m/s^2], "
+        "hic15/hic36 [-], asi [-]"
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A validated scenario as a solver run (model and output grid), and solver models back as scenarios."""
 
 from __future__ import annotations
@@ -15,9 +16,12 @@ Model = LinearModel | NonlinearModel
 VEHICLE_BODIES = ("bumper_beam", "crash_box_left", "crash_box_right", "chassis")
 #: which component's stiffness and damping each element of the four-mass vehicle takes, and from which side
 VEHICLE_LINKS: dict[str, tuple[str, str | None]] = {
-    "beam_box_left": ("bumper_beam", "left"), "beam_box_right": ("bumper_beam", "right"),
-    "box_chassis_left": ("crash_box_left", None), "box_chassis_right": ("crash_box_right", None),
-    "chassis_ground_left": ("chassis", "left"), "chassis_ground_right": ("chassis", "right"),
+    "beam_box_left": ("bumper_beam", "left"),
+    "beam_box_right": ("bumper_beam", "right"),
+    "box_chassis_left": ("crash_box_left", None),
+    "box_chassis_right": ("crash_box_right", None),
+    "chassis_ground_left": ("chassis", "left"),
+    "chassis_ground_right": ("chassis", "right"),
 }
 
 
@@ -45,8 +49,12 @@ def link_value(component: Any, side: str | None, attribute: str) -> float:
 
 def _pulse(scenario: Scenario) -> Pulse:
     imp = scenario.impact
-    return make_pulse(imp.pulse, peak_force=imp.peak_force, duration=imp.duration,
-                      samples=[list(p) for p in imp.samples] if imp.samples else None)
+    return make_pulse(
+        imp.pulse,
+        peak_force=imp.peak_force,
+        duration=imp.duration,
+        samples=[list(p) for p in imp.samples] if imp.samples else None,
+    )
 
 
 def _vehicle_model(scenario: Scenario) -> LinearModel:
@@ -59,8 +67,9 @@ def _vehicle_model(scenario: Scenario) -> LinearModel:
     for name, (front, rear, _, _) in PAPER_ELEMENTS.items():
         component, side = VEHICLE_LINKS[name]
         part = getattr(v, component)
-        elements.append(Element(name, front, rear, link_value(part, side, "stiffness"),
-                                link_value(part, side, "damping")))
+        elements.append(
+            Element(name, front, rear, link_value(part, side, "stiffness"), link_value(part, side, "damping"))
+        )
     return LinearModel(bodies, elements, [Load("bumper_beam", _pulse(scenario))])
 
 
@@ -105,16 +114,24 @@ def spec_of(model: NonlinearModel) -> dict[str, Any]:
             if e.curve is not None:
                 law["curve"] = [list(p) for p in e.curve]
             else:
-                law |= {"stiffness": e.stiffness, "yield_force": e.yield_force,
-                        "hardening_stiffness": e.hardening_stiffness}
+                law |= {
+                    "stiffness": e.stiffness,
+                    "yield_force": e.yield_force,
+                    "hardening_stiffness": e.hardening_stiffness,
+                }
             elements.append(base | law)
     return {"bodies": [{"name": b.name, "mass": b.mass} for b in model.bodies], "elements": elements}
 
 
-def barrier_scenario(name: str, model: NonlinearModel, speed: float, end_time: float,
-                     output_interval: float) -> Scenario:
+def barrier_scenario(
+    name: str, model: NonlinearModel, speed: float, end_time: float, output_interval: float
+) -> Scenario:
     """A rigid-barrier scenario of a solver model."""
-    return Scenario.model_validate({
-        "name": name, "model": spec_of(model),
-        "impact": {"kind": "rigid_barrier", "speed": speed, "reference_body": model.reference_body},
-        "simulation": {"end_time": end_time, "output_interval": output_interval}})
+    return Scenario.model_validate(
+        {
+            "name": name,
+            "model": spec_of(model),
+            "impact": {"kind": "rigid_barrier", "speed": speed, "reference_body": model.reference_body},
+            "simulation": {"end_time": end_time, "output_interval": output_interval},
+        }
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Metrics of a solved run (nested for the resource, flat for the metrics table) and its stored channels."""
 
 from __future__ import annotations
@@ -11,15 +12,41 @@ from solver import BODY_QUANTITIES, PEAK_KEYS, STATE_NAMES, EnergyHistory, Hybri
 from .build import Model
 
 ELEMENT_KEYS = tuple(f"{p}{q}" for q in ("force", "deformation") for p in ("max_", "t_max_", "min_", "t_min_")) + (
-    "absorbed_energy", "dissipated_energy")
-ENERGY_KEYS = ("external_work", "initial", "kinetic_final", "elastic_final", "dissipated_final",
-               "max_external_work", "max_abs_residual")
-IMPACT_KEYS = ("impact_speed", "time_of_contact", "dynamic_crush", "time_of_dynamic_crush", "time_of_separation",
-               "rebound_velocity", "coefficient_of_restitution")
+    "absorbed_energy",
+    "dissipated_energy",
+)
+ENERGY_KEYS = (
+    "external_work",
+    "initial",
+    "kinetic_final",
+    "elastic_final",
+    "dissipated_final",
+    "max_external_work",
+    "max_abs_residual",
+)
+IMPACT_KEYS = (
+    "impact_speed",
+    "time_of_contact",
+    "dynamic_crush",
+    "time_of_dynamic_crush",
+    "time_of_separation",
+    "rebound_velocity",
+    "coefficient_of_restitution",
+)
 MAX_LISTED_EVENTS = 200
 #: every metric key after ``<body|element|energy|impact>.``
-METRIC_KEYS = frozenset((*PEAK_KEYS, "settling_time", *ELEMENT_KEYS, "plastic_energy", "permanent_set",
-                         *ENERGY_KEYS, "plastic_final", *IMPACT_KEYS))
+METRIC_KEYS = frozenset(
+    (
+        *PEAK_KEYS,
+        "settling_time",
+        *ELEMENT_KEYS,
+        "plastic_energy",
+        "permanent_set",
+        *ENERGY_KEYS,
+        "plastic_final",
+        *IMPACT_KEYS,
+    )
+)
 
 
 def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]]:
@@ -47,8 +74,11 @@ def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]
     out["elements"] = elements
     work = float(en.external_work[-1])
     out["energy"] = {
-        "external_work": work, "initial": en.initial, "kinetic_final": float(en.kinetic[-1]),
-        "elastic_final": float(en.elastic_total[-1]), "dissipated_final": float(en.dissipated_total[-1]),
+        "external_work": work,
+        "initial": en.initial,
+        "kinetic_final": float(en.kinetic[-1]),
+        "elastic_final": float(en.elastic_total[-1]),
+        "dissipated_final": float(en.dissipated_total[-1]),
         "max_external_work": float(np.max(en.external_work)),
         "max_abs_residual": float(np.max(np.abs(en.residual))),
     }
@@ -58,8 +88,12 @@ def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]
         im = res.impact
         if im is not None:
             out["impact"] = {k: getattr(im, k) for k in IMPACT_KEYS} | {"reference_body": im.reference_body}
-        out["events"] = {"count": len(res.events), "first": [
-            {"time": float(t), "element": e, "from": a, "to": b} for t, e, a, b in res.events[:MAX_LISTED_EVENTS]]}
+        out["events"] = {
+            "count": len(res.events),
+            "first": [
+                {"time": float(t), "element": e, "from": a, "to": b} for t, e, a, b in res.events[:MAX_LISTED_EVENTS]
+            ],
+        }
     return out
 
 
@@ -94,9 +128,15 @@ def derivation_of(model: Model) -> dict[str, Any] | None:
     """What :func:`expand_channels` needs besides the stored channels (None: every channel is stored)."""
     if not isinstance(model, LinearModel):
         return None
-    return {"bodies": list(model.body_names), "elements": list(model.element_names), "D": model.D.tolist(),
-            "stiffness": model.stiffnesses.tolist(), "damping": model.dampings.tolist(),
-            "masses": model.masses.tolist(), "initial_energy": model.initial_energy}
+    return {
+        "bodies": list(model.body_names),
+        "elements": list(model.element_names),
+        "D": model.D.tolist(),
+        "stiffness": model.stiffnesses.tolist(),
+        "damping": model.dampings.tolist(),
+        "masses": model.masses.tolist(),
+        "initial_energy": model.initial_energy,
+    }
 
 
 def expand_channels(stored: dict[str, np.ndarray], derivation: dict[str, Any] | None) -> dict[str, np.ndarray]:
@@ -119,6 +159,7 @@ def expand_channels(stored: dict[str, np.ndarray], derivation: dict[str, Any] | 
         elastic={e: 0.5 * k[j] * deformation[j] ** 2 for j, e in enumerate(elements)},
         dissipated={e: stored[f"energy.dissipated.{e}"] for e in elements},
         external_work=stored["energy.external_work"],
-        initial=float(derivation["initial_energy"]))
+        initial=float(derivation["initial_energy"]),
+    )
     out.update({f"energy.{name}": v for name, v in energy.as_channels().items()})
     return out

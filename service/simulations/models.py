@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tables: simulation jobs, their metrics (filterable in SQL) and their histories."""
 
 from __future__ import annotations
@@ -16,8 +17,7 @@ class Simulation(JobColumns, Base):
 
     __tablename__ = "simulations"
 
-    state: Mapped[JobState] = mapped_column(Enum(JobState, name="job_state", native_enum=False, length=16),
-                                            index=True)
+    state: Mapped[JobState] = mapped_column(Enum(JobState, name="job_state", native_enum=False, length=16), index=True)
     scenario: Mapped[dict[str, Any]] = mapped_column(JSON)
     request_hash: Mapped[str] = mapped_column(String(64), index=True)
     idempotency_key: Mapped[str | None] = mapped_column(String(200), unique=True)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The one map from scenario fields to solver parameters, used by simulations, studies and calibrations.
 
 Every number of a scenario that a study or a calibration may vary has a dotted path (list items by name:
@@ -64,15 +65,22 @@ def _component(v: sch.Vehicle, name: str) -> Iterator[Parameter]:
     links = [(el, side) for el, (comp, side) in VEHICLE_LINKS.items() if comp == name]
     for attr, bounds in (("stiffness", sch.STIFFNESS), ("damping", sch.DAMPING)):
         # a side with its own value keeps it: the component's value sets the other side only
-        free = tuple(Target("element", el, attr) for el, side in links
-                     if side is None or getattr(getattr(part, side, None), attr, None) is None)
+        free = tuple(
+            Target("element", el, attr)
+            for el, side in links
+            if side is None or getattr(getattr(part, side, None), attr, None) is None
+        )
         if free:
             yield Parameter(f"vehicle.{name}.{attr}", ("vehicle", name, attr), bounds, free)
         for el, side in links:
             over = getattr(part, side, None) if side else None
             if side is not None and over is not None and getattr(over, attr) is not None:
-                yield Parameter(f"vehicle.{name}.{side}.{attr}", ("vehicle", name, side, attr), bounds,
-                                (Target("element", el, attr),))
+                yield Parameter(
+                    f"vehicle.{name}.{side}.{attr}",
+                    ("vehicle", name, side, attr),
+                    bounds,
+                    (Target("element", el, attr),),
+                )
 
 
 def _element(i: int, e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Iterator[Parameter]:
@@ -88,31 +96,50 @@ def _element(i: int, e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Iterat
     if isinstance(e, ContactSpec):
         yield one("gap", sch.DEFORMATION)
     if isinstance(e, ElasticPlasticSpec):
-        for attr, bounds in (("stiffness", sch.POSITIVE_STIFFNESS), ("yield_force", sch.POSITIVE_FORCE),
-                             ("unloading_stiffness", sch.POSITIVE_STIFFNESS)):
+        for attr, bounds in (
+            ("stiffness", sch.POSITIVE_STIFFNESS),
+            ("yield_force", sch.POSITIVE_FORCE),
+            ("unloading_stiffness", sch.POSITIVE_STIFFNESS),
+        ):
             if isinstance(getattr(e, attr), float | int):
                 yield one(attr, bounds)
         if e.curve is None:
             yield one("hardening_stiffness", sch.STIFFNESS)
         for k in range(len(e.curve or ())):
             for j, bounds in enumerate((sch.DEFORMATION, sch.CRUSH_FORCE)):
-                yield Parameter(f"{base}.curve.{k}.{j}", (*at, "curve", k, j), bounds,
-                                (Target("element", e.name, f"curve.{k}.{j}"),))
+                yield Parameter(
+                    f"{base}.curve.{k}.{j}",
+                    (*at, "curve", k, j),
+                    bounds,
+                    (Target("element", e.name, f"curve.{k}.{j}"),),
+                )
 
 
 def _impact(scenario: Scenario, bodies: Sequence[str]) -> Iterator[Parameter]:
     imp = scenario.impact
     if imp.kind == "rigid_barrier":
-        yield Parameter("impact.speed", ("impact", "speed"), sch.IMPACT_SPEED,
-                        tuple(Target("body", b, "initial_velocity", -1.0) for b in bodies))
+        yield Parameter(
+            "impact.speed",
+            ("impact", "speed"),
+            sch.IMPACT_SPEED,
+            tuple(Target("body", b, "initial_velocity", -1.0) for b in bodies),
+        )
         return
-    yield Parameter("impact.initial_velocity", ("impact", "initial_velocity"), sch.SPEED,
-                    tuple(Target("body", b, "initial_velocity") for b in bodies))
+    yield Parameter(
+        "impact.initial_velocity",
+        ("impact", "initial_velocity"),
+        sch.SPEED,
+        tuple(Target("body", b, "initial_velocity") for b in bodies),
+    )
     if imp.pulse == "tabulated":
         for k in range(len(imp.samples or ())):
             for j, bounds in enumerate((sch.TIME, sch.FORCE)):
-                yield Parameter(f"impact.samples.{k}.{j}", ("impact", "samples", k, j), bounds,
-                                (Target("load", "", f"samples.{k}.{j}"),))
+                yield Parameter(
+                    f"impact.samples.{k}.{j}",
+                    ("impact", "samples", k, j),
+                    bounds,
+                    (Target("load", "", f"samples.{k}.{j}"),),
+                )
         return
     yield Parameter("impact.peak_force", ("impact", "peak_force"), sch.FORCE, (Target("load", "", "peak_force"),))
     yield Parameter("impact.duration", ("impact", "duration"), sch.DURATION, (Target("load", "", "duration"),))
@@ -128,8 +155,15 @@ def parameters(scenario: Scenario) -> dict[str, Parameter]:
         bodies: Sequence[str] = VEHICLE_BODIES
     else:
         bodies = [b.name for b in scenario.model.bodies]
-        out += [Parameter(f"model.bodies.{b.name}.mass", ("model", "bodies", i, "mass"), sch.MASS,
-                          (Target("body", b.name, "mass"),)) for i, b in enumerate(scenario.model.bodies)]
+        out += [
+            Parameter(
+                f"model.bodies.{b.name}.mass",
+                ("model", "bodies", i, "mass"),
+                sch.MASS,
+                (Target("body", b.name, "mass"),),
+            )
+            for i, b in enumerate(scenario.model.bodies)
+        ]
         for i, e in enumerate(scenario.model.elements):
             out += _element(i, e)
     out += _impact(scenario, bodies)
@@ -198,10 +232,13 @@ def apply(run: Run, params: Sequence[Parameter], values: Values) -> Run:
         for t in p.targets:
             sets.setdefault((t.kind, t.name), {})[t.attribute] = t.sign * float(v)
     model = run.model
-    bodies = [replace(b, **sets[("body", b.name)]) if ("body", b.name) in sets else b  # type: ignore[arg-type]
-              for b in model.bodies]
-    elements = [_set_element(e, sets[("element", e.name)]) if ("element", e.name) in sets else e
-                for e in model.elements]
+    bodies = [
+        replace(b, **sets[("body", b.name)]) if ("body", b.name) in sets else b  # type: ignore[arg-type]
+        for b in model.bodies
+    ]
+    elements = [
+        _set_element(e, sets[("element", e.name)]) if ("element", e.name) in sets else e for e in model.elements
+    ]
     loads = [_set_load(ld, sets[("load", "")]) if ("load", "") in sets else ld for ld in model.loads]
     grid = sets.get(("grid", ""), {})
     new: Model
@@ -237,9 +274,14 @@ def _set_load(ld: Load, changes: dict[str, float]) -> Load:
     return Load(ld.body, replace(pulse, **changes))  # type: ignore[type-var]
 
 
-BATCH_ARRAYS = {("body", "mass"): "masses", ("body", "initial_velocity"): "initial_velocity",
-                ("element", "stiffness"): "stiffness", ("element", "damping"): "damping",
-                ("load", "peak_force"): "peak_force", ("load", "duration"): "duration"}
+BATCH_ARRAYS = {
+    ("body", "mass"): "masses",
+    ("body", "initial_velocity"): "initial_velocity",
+    ("element", "stiffness"): "stiffness",
+    ("element", "damping"): "damping",
+    ("load", "peak_force"): "peak_force",
+    ("load", "duration"): "duration",
+}
 
 
 def batch_columns(model: Model, parameter: Parameter) -> list[tuple[str, int]] | None:

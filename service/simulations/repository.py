@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Simulation queries. Functions only add/flush; the caller's unit of work commits."""
 
 from __future__ import annotations
@@ -36,16 +37,27 @@ def get_by_idempotency_key(*, session: Session, key: str) -> Simulation | None:
 
 def find_reusable(*, session: Session, request_hash: str) -> Simulation | None:
     """A succeeded simulation of the same physics with stored histories."""
-    q = (select(Simulation).where(Simulation.request_hash == request_hash, Simulation.state == JobState.succeeded)
-         .where(exists().where(TimeHistory.simulation_id == Simulation.id)).order_by(Simulation.created_at)
-         .limit(1))
+    q = (
+        select(Simulation)
+        .where(Simulation.request_hash == request_hash, Simulation.state == JobState.succeeded)
+        .where(exists().where(TimeHistory.simulation_id == Simulation.id))
+        .order_by(Simulation.created_at)
+        .limit(1)
+    )
     return session.scalars(q).first()
 
 
-def list_simulations(*, session: Session, state: JobState | None = None, name: str | None = None,
-                     created_after: datetime | None = None, created_before: datetime | None = None,
-                     metric_bounds: Sequence[tuple[str, str, float]] = (),
-                     cursor: tuple[datetime, str] | None = None, limit: int = 20) -> list[Simulation]:
+def list_simulations(
+    *,
+    session: Session,
+    state: JobState | None = None,
+    name: str | None = None,
+    created_after: datetime | None = None,
+    created_before: datetime | None = None,
+    metric_bounds: Sequence[tuple[str, str, float]] = (),
+    cursor: tuple[datetime, str] | None = None,
+    limit: int = 20,
+) -> list[Simulation]:
     """Newest first, keyset-paginated after ``cursor`` (created_at, id)."""
     q = select(Simulation)
     if state is not None:
@@ -74,22 +86,41 @@ def delete_simulation(*, session: Session, sim: Simulation) -> None:
 def save_result(*, session: Session, sim_id: str, outcome: dict[str, Any], now: datetime, pid: int) -> bool:
     """Store metrics, histories and the succeeded state together; False if the run was deleted or finished."""
     res = session.execute(
-        update(Simulation).where(Simulation.id == sim_id, Simulation.state.in_(UNFINISHED))
-        .values(state=JobState.succeeded, finished_at=now, updated_at=now, metrics=outcome["metrics"],
-                worker_pid=pid, message=None, error=None))
+        update(Simulation)
+        .where(Simulation.id == sim_id, Simulation.state.in_(UNFINISHED))
+        .values(
+            state=JobState.succeeded,
+            finished_at=now,
+            updated_at=now,
+            metrics=outcome["metrics"],
+            worker_pid=pid,
+            message=None,
+            error=None,
+        )
+    )
     if res.rowcount == 0:  # type: ignore[attr-defined]
         return False
-    session.execute(insert(Metric), [{"simulation_id": sim_id, "name": k, "value": v}
-                                     for k, v in outcome["flat"].items()])
+    session.execute(
+        insert(Metric), [{"simulation_id": sim_id, "name": k, "value": v} for k, v in outcome["flat"].items()]
+    )
     session.execute(insert(TimeHistory).values(simulation_id=sim_id, **outcome["history"]))
     return True
 
 
 def save_failure(*, session: Session, sim_id: str, problem: dict[str, Any], now: datetime, pid: int) -> None:
     """A solve that failed: terminal, with its problem document (a finished run keeps its outcome)."""
-    session.execute(update(Simulation).where(Simulation.id == sim_id, Simulation.state.in_(UNFINISHED))
-                    .values(state=JobState.failed, error=problem, finished_at=now, updated_at=now, worker_pid=pid,
-                            message=str(problem.get("detail") or problem.get("title"))[:500]))
+    session.execute(
+        update(Simulation)
+        .where(Simulation.id == sim_id, Simulation.state.in_(UNFINISHED))
+        .values(
+            state=JobState.failed,
+            error=problem,
+            finished_at=now,
+            updated_at=now,
+            worker_pid=pid,
+            message=str(problem.get("detail") or problem.get("title"))[:500],
+        )
+    )
 
 
 def copy_result(*, session: Session, source: Simulation, target: Simulation) -> None:
@@ -98,9 +129,17 @@ def copy_result(*, session: Session, source: Simulation, target: Simulation) -> 
     assert src_hist is not None
     rows = session.scalars(select(Metric).where(Metric.simulation_id == source.id))
     session.add_all([Metric(simulation_id=target.id, name=m.name, value=m.value) for m in rows])
-    session.add(TimeHistory(simulation_id=target.id, n_samples=src_hist.n_samples,
-                            output_interval=src_hist.output_interval, channels=src_hist.channels,
-                            codec=src_hist.codec, data=src_hist.data, derivation=src_hist.derivation))
+    session.add(
+        TimeHistory(
+            simulation_id=target.id,
+            n_samples=src_hist.n_samples,
+            output_interval=src_hist.output_interval,
+            channels=src_hist.channels,
+            codec=src_hist.codec,
+            data=src_hist.data,
+            derivation=src_hist.derivation,
+        )
+    )
     session.flush()
 
 

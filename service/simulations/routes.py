@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Simulation routes: accept, poll, list, histories, severity, delete."""
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
 from fastapi.responses import PlainTextResponse
 from sqlalchemy.exc import IntegrityError
 
-from ..kit.csv import to_csv
+from ..kit.csv_export import to_csv
 from ..kit.deps import RunnerDep, SessionDep, SettingsDep
 from ..kit.http import operation_response
 from ..kit.jobs import TERMINAL, JobState
@@ -29,29 +30,46 @@ def _resource_response(sim_res: dict[str, Any], status: int) -> FastJSON:
     return operation_response(model, f"/v1/simulations/{model.id}", status)
 
 
-@router.post("", status_code=202, response_model=SimulationResource, responses={
-    201: {"model": SimulationResource, "description": "Finished within the wait (with ?wait=true)"},
-    202: {"model": SimulationResource, "description": "Accepted; poll the Location"}, **PROBLEMS})
+@router.post(
+    "",
+    status_code=202,
+    response_model=SimulationResource,
+    responses={
+        201: {"model": SimulationResource, "description": "Finished within the wait (with ?wait=true)"},
+        202: {"model": SimulationResource, "description": "Accepted; poll the Location"},
+        **PROBLEMS,
+    },
+)
 def create_simulation(
-    session: SessionDep, settings: SettingsDep, runner: RunnerDep,
-    scenario: Annotated[Scenario | None, Body(openapi_examples={
-        "paper": {"summary": "The paper's baseline", "value": PAPER_EXAMPLE},
-        "barrier": {"summary": "A free model into a rigid wall", "value": BARRIER_EXAMPLE}})] = None,
+    session: SessionDep,
+    settings: SettingsDep,
+    runner: RunnerDep,
+    scenario: Annotated[
+        Scenario | None,
+        Body(
+            openapi_examples={
+                "paper": {"summary": "The paper's baseline", "value": PAPER_EXAMPLE},
+                "barrier": {"summary": "A free model into a rigid wall", "value": BARRIER_EXAMPLE},
+            }
+        ),
+    ] = None,
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
 ) -> FastJSON:
     """Accept a scenario and run it in the worker pool."""
     scenario = scenario or Scenario()
-    sim, run = svc.create_simulation(session=session, settings=settings, scenario=scenario,
-                                     idempotency_key=idempotency_key)
+    sim, run = svc.create_simulation(
+        session=session, settings=settings, scenario=scenario, idempotency_key=idempotency_key
+    )
     try:
         session.commit()  # the job row is durable before it is dispatched
     except IntegrityError:
         if not idempotency_key:
             raise
         session.rollback()  # a concurrent request with the same key won: answer with its simulation
-        sim, run = svc.create_simulation(session=session, settings=settings, scenario=scenario,
-                                         idempotency_key=idempotency_key)
+        sim, run = svc.create_simulation(
+            session=session, settings=settings, scenario=scenario, idempotency_key=idempotency_key
+        )
     if run is not None:
         runner.submit(svc.KIND, sim.id, run)
     if wait and sim.state not in TERMINAL:
@@ -63,7 +81,9 @@ def create_simulation(
 
 @router.get("", response_model=SimulationList, responses=PROBLEMS)
 def list_simulations(
-    request: Request, session: SessionDep, settings: SettingsDep,
+    request: Request,
+    session: SessionDep,
+    settings: SettingsDep,
     page_size: Annotated[int, Query(description="Results per page (0 = default, capped)")] = 0,
     page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
     state: Annotated[Literal["queued", "running", "succeeded", "failed"] | None, Query()] = None,
@@ -73,19 +93,43 @@ def list_simulations(
 ) -> SimulationList:
     """Newest first; metric bounds as ``<body>.<metric>_lt|le|gt|ge=<value>`` (e.g. chassis.max_displacement_lt=0.3)."""
     if page_size < 0:
-        raise InvalidScenario("page_size must be >= 0", errors=[
-            {"source": "query", "pointer": "/page_size", "field": "page_size", "detail": "must be >= 0",
-             "code": "greater_than_equal"}])
+        raise InvalidScenario(
+            "page_size must be >= 0",
+            errors=[
+                {
+                    "source": "query",
+                    "pointer": "/page_size",
+                    "field": "page_size",
+                    "detail": "must be >= 0",
+                    "code": "greater_than_equal",
+                }
+            ],
+        )
     bounds = svc.metric_bounds(dict(request.query_params))
-    filters = repr((state, name, created_after and created_after.isoformat(),
-                    created_before and created_before.isoformat(), sorted(bounds)))
+    filters = repr(
+        (
+            state,
+            name,
+            created_after and created_after.isoformat(),
+            created_before and created_before.isoformat(),
+            sorted(bounds),
+        )
+    )
     size, cursor = page_cursor(settings, page_size, page_token, filters)
-    rows = repo.list_simulations(session=session, state=JobState(state) if state else None, name=name,
-                                 created_after=created_after, created_before=created_before, metric_bounds=bounds,
-                                 cursor=cursor, limit=size + 1)
+    rows = repo.list_simulations(
+        session=session,
+        state=JobState(state) if state else None,
+        name=name,
+        created_after=created_after,
+        created_before=created_before,
+        metric_bounds=bounds,
+        cursor=cursor,
+        limit=size + 1,
+    )
     nxt = next_page_token(rows, size, filters, settings)
-    return SimulationList(simulations=[SimulationResource.model_validate(svc.to_resource(r)) for r in rows[:size]],
-                          next_page_token=nxt)
+    return SimulationList(
+        simulations=[SimulationResource.model_validate(svc.to_resource(r)) for r in rows[:size]], next_page_token=nxt
+    )
 
 
 @router.get("/{sim_id}", response_model=SimulationResource, responses=PROBLEMS)
@@ -94,11 +138,17 @@ def get_simulation(sim_id: SimulationID, session: SessionDep) -> SimulationResou
     return SimulationResource.model_validate(svc.to_resource(svc.get_simulation(session=session, sim_id=sim_id)))
 
 
-@router.get("/{sim_id}/timeseries", response_model=TimeSeries, responses={
-    200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with a header row time,<channel>,..."},
-    **PROBLEMS})
+@router.get(
+    "/{sim_id}/timeseries",
+    response_model=TimeSeries,
+    responses={
+        200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with a header row time,<channel>,..."},
+        **PROBLEMS,
+    },
+)
 def get_timeseries(
-    sim_id: SimulationID, session: SessionDep,
+    sim_id: SimulationID,
+    session: SessionDep,
     channels: Annotated[str | None, Query(description="Comma-separated channel names")] = None,
     format: Annotated[Literal["json", "csv"] | None, Query(description="Response format")] = None,
     accept: Annotated[str | None, Header()] = None,
@@ -118,11 +168,18 @@ Cfc = Literal["60", "180", "600", "1000", "none"]
 
 @router.get("/{sim_id}/severity", response_model=SeverityReport, responses=PROBLEMS)
 def get_severity(
-    sim_id: SimulationID, session: SessionDep,
-    body: Annotated[str | None, Query(max_length=100, description="Body whose pulse is measured (default: the "
-                                                                  "impact reference body, else chassis)")] = None,
-    cfc: Annotated[Cfc, Query(description="CFC of the peak deceleration (default unfiltered: the solution is "
-                                          "exact)")] = "none",
+    sim_id: SimulationID,
+    session: SessionDep,
+    body: Annotated[
+        str | None,
+        Query(
+            max_length=100,
+            description="Body whose pulse is measured (default: the impact reference body, else chassis)",
+        ),
+    ] = None,
+    cfc: Annotated[
+        Cfc, Query(description="CFC of the peak deceleration (default unfiltered: the solution is exact)")
+    ] = "none",
     integration_cfc: Annotated[Cfc, Query(description="CFC before integration")] = "none",
     clip_cfc: Annotated[Cfc, Query(description="CFC of the 3 ms clips")] = "none",
     hic_cfc: Annotated[Cfc, Query(description="CFC of HIC15/HIC36")] = "none",
@@ -131,10 +188,21 @@ def get_severity(
 ) -> SeverityReport:
     """Crash-severity metrics of a simulated body, as for a measured pulse (forward axis, t = 0 at the start)."""
     sim = svc.get_simulation(session=session, sim_id=sim_id)
-    return SeverityReport.model_validate(svc.simulation_severity(
-        session=session, sim=sim, body=body, constants=constants,
-        cfcs={"cfc": cfc, "integration_cfc": integration_cfc, "clip_cfc": clip_cfc, "hic_cfc": hic_cfc,
-              "asi_cfc": asi_cfc}))
+    return SeverityReport.model_validate(
+        svc.simulation_severity(
+            session=session,
+            sim=sim,
+            body=body,
+            constants=constants,
+            cfcs={
+                "cfc": cfc,
+                "integration_cfc": integration_cfc,
+                "clip_cfc": clip_cfc,
+                "hic_cfc": hic_cfc,
+                "asi_cfc": asi_cfc,
+            },
+        )
+    )
 
 
 @router.delete("/{sim_id}", status_code=204, responses=PROBLEMS)

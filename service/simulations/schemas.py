@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The scenario (the one source of truth for validation, OpenAPI and examples) and the simulation resources."""
 
 from __future__ import annotations
@@ -92,35 +93,44 @@ class Vehicle(Strict):
     """
 
     bumper_beam: PairedComponent = Field(
-        default_factory=lambda: PairedComponent(mass=2.0, stiffness=50_000.0, damping=300.0))
+        default_factory=lambda: PairedComponent(mass=2.0, stiffness=50_000.0, damping=300.0)
+    )
     crash_box_left: Component = Field(default_factory=lambda: Component(mass=0.3, stiffness=40_000.0, damping=250.0))
     crash_box_right: Component = Field(default_factory=lambda: Component(mass=0.3, stiffness=40_000.0, damping=250.0))
     chassis: PairedComponent = Field(
-        default_factory=lambda: PairedComponent(mass=250.0, stiffness=100_000.0, damping=5_000.0))
+        default_factory=lambda: PairedComponent(mass=250.0, stiffness=100_000.0, damping=5_000.0)
+    )
 
 
 class Impact(Strict):
     """How the crash is driven: a force pulse (the paper's, default) or a rigid-barrier impact."""
 
     kind: Literal["force_pulse", "rigid_barrier"] = Field(
-        "force_pulse", description="'force_pulse': a force history on one body (bumper_beam, or impact.body of a "
-                                   "free model); 'rigid_barrier': every body starts at impact.speed toward a rigid "
-                                   "wall, met through the model's elements whose front is 'barrier'")
+        "force_pulse",
+        description="'force_pulse': a force history on one body (bumper_beam, or impact.body of a "
+        "free model); 'rigid_barrier': every body starts at impact.speed toward a rigid "
+        "wall, met through the model's elements whose front is 'barrier'",
+    )
     speed: Annotated[float, IMPACT_SPEED.field()] | None = Field(
-        None, description="Impact speed toward the barrier [m/s] (rigid_barrier only; required there)")
-    body: Name | None = Field(None, description="Body the force pulse acts on (free models; default the first "
-                                                "body)")
+        None, description="Impact speed toward the barrier [m/s] (rigid_barrier only; required there)"
+    )
+    body: Name | None = Field(None, description="Body the force pulse acts on (free models; default the first body)")
     reference_body: Name | None = Field(
-        None, description="Body whose approach to the barrier is the dynamic crush (default 'chassis' if present, "
-                          "else the heaviest body)")
+        None,
+        description="Body whose approach to the barrier is the dynamic crush (default 'chassis' if present, "
+        "else the heaviest body)",
+    )
     pulse: PulseKind = Field("half_sine", description="Pulse shape")
     peak_force: Force = Field(72_000.0, description="Peak force F [N] (ignored for tabulated)")
-    duration: Duration = Field(0.2, description="Pulse duration T [s]; the force is zero from T on (ignored for "
-                                                "tabulated)")
+    duration: Duration = Field(
+        0.2, description="Pulse duration T [s]; the force is zero from T on (ignored for tabulated)"
+    )
     initial_velocity: Speed = Field(0.0, description="Initial velocity of every body [m/s], positive rearward")
     samples: list[tuple[Time, Force]] | None = Field(
-        None, description="Tabulated pulse as [time s, force N] pairs, time strictly increasing from >= 0; "
-                          "linear between points, zero after the last")
+        None,
+        description="Tabulated pulse as [time s, force N] pairs, time strictly increasing from >= 0; "
+        "linear between points, zero after the last",
+    )
 
     @model_validator(mode="after")
     def _samples_for_tabulated(self) -> Impact:
@@ -143,8 +153,6 @@ class Impact(Strict):
         elif self.samples is not None:
             raise ValueError("samples are only allowed with pulse 'tabulated'")
         return self
-
-
 
 
 class BodySpec(Strict):
@@ -173,17 +181,23 @@ class ElasticPlasticSpec(_ElementBase):
 
     law: Literal["elastic_plastic"] = "elastic_plastic"
     stiffness: Annotated[float, POSITIVE_STIFFNESS.field()] | None = Field(
-        None, description="Initial loading stiffness [N/m] (bilinear form; or give curve)")
+        None, description="Initial loading stiffness [N/m] (bilinear form; or give curve)"
+    )
     yield_force: Annotated[float, POSITIVE_FORCE.field()] | None = Field(
-        None, description="Force at which the bilinear curve yields [N]; omitted: no yield")
+        None, description="Force at which the bilinear curve yields [N]; omitted: no yield"
+    )
     hardening_stiffness: Stiffness = Field(0.0, description="Slope after yield [N/m]")
     curve: list[tuple[Deformation, CrushForce]] | None = Field(
-        None, min_length=2, max_length=1000,
+        None,
+        min_length=2,
+        max_length=1000,
         description="Loading curve as [deformation m, force N] points from deformation 0, linear between points, "
-                    "the last segment extended; a first force > 0 is a rigid-plastic onset (needs rigid "
-                    "unloading)")
+        "the last segment extended; a first force > 0 is a rigid-plastic onset (needs rigid "
+        "unloading)",
+    )
     unloading_stiffness: Annotated[float, POSITIVE_STIFFNESS.field()] | Literal["rigid"] = Field(
-        description="Unloading and reloading slope [N/m], >= every loading slope; 'rigid' for no spring-back")
+        description="Unloading and reloading slope [N/m], >= every loading slope; 'rigid' for no spring-back"
+    )
 
 
 class ContactSpec(_ElementBase):
@@ -205,64 +219,101 @@ class ModelSpec(Strict):
 
     @model_validator(mode="after")
     def _topology(self) -> ModelSpec:
-        errors: list[InitErrorDetails] = []
-        names: dict[str, int] = {}
-        for i, b in enumerate(self.bodies):
-            if b.name in ("ground", "barrier"):
-                errors.append(field_error(("bodies", i, "name"), "reserved_name", "'ground' and 'barrier' are "
-                                           "reserved", b.name))
-            elif b.name in names:
-                errors.append(field_error(("bodies", i, "name"), "duplicate_name", "duplicate body name", b.name))
-            names.setdefault(b.name, i)
+        names, errors = _body_errors(self.bodies)
+        joined = _Joined([b.name for b in self.bodies])
         seen: set[str] = set()
-        world = "*fixed*"  # ground and barrier; not a valid body name
-        parent = {b.name: b.name for b in self.bodies} | {world: world}
-
-        def root(x: str) -> str:
-            while parent[x] != x:
-                parent[x] = parent[parent[x]]
-                x = parent[x]
-            return x
-
         for i, e in enumerate(self.elements):
             if e.name in seen:
-                errors.append(field_error(("elements", i, "name"), "duplicate_name", "duplicate element name",
-                                           e.name))
+                errors.append(field_error(("elements", i, "name"), "duplicate_name", "duplicate element name", e.name))
             seen.add(e.name)
-            ok = True
-            for end, fixed_ok, other in (("front", "barrier", "ground"), ("rear", "ground", "barrier")):
-                v = getattr(e, end)
-                if v == other:
-                    errors.append(field_error(("elements", i, end), "misplaced_fixed_point",
-                                               f"'{other}' cannot be the {end} end", v))
-                    ok = False
-                elif v != fixed_ok and v not in names:
-                    errors.append(field_error(("elements", i, end), "dangling_name", "no body of that name", v))
-                    ok = False
-            if e.front == e.rear:
-                errors.append(field_error(("elements", i, "rear"), "self_reference", "an element cannot join a "
-                                           "body to itself", e.rear))
-                ok = False
-            if ok:
+            ends = _end_errors(i, e, names)
+            errors += ends
+            if not ends:
                 try:
                     to_solver_element(e)
                 except ValueError as exc:
-                    errors.append(field_error(("elements", i), "invalid_law", str(exc).replace("{", "(")
-                                               .replace("}", ")"), e.name))
-                fa = world if e.front == "barrier" else e.front
-                fb = world if e.rear == "ground" else e.rear
-                parent[root(fa)] = root(fb)
-        if not errors and len(self.bodies) > 1:
-            roots = {root(b.name) for b in self.bodies}
-            if len(roots) > 1:
-                main = root(self.bodies[0].name)
-                for i, b in enumerate(self.bodies):
-                    if root(b.name) != main:
-                        errors.append(field_error(("bodies", i, "name"), "disconnected",
-                                                   "body is not connected to the rest of the model", b.name))
+                    errors.append(
+                        field_error(
+                            ("elements", i), "invalid_law", str(exc).replace("{", "(").replace("}", ")"), e.name
+                        )
+                    )
+                joined.join(e.front, e.rear)
+        if not errors:
+            errors += [
+                field_error(
+                    ("bodies", i, "name"),
+                    "disconnected",
+                    "body is not connected to the rest of the model",
+                    self.bodies[i].name,
+                )
+                for i in joined.strays()
+            ]
         if errors:
             raise ValidationError.from_exception_data("ModelSpec", errors)
         return self
+
+
+def _body_errors(bodies: list[BodySpec]) -> tuple[dict[str, int], list[InitErrorDetails]]:
+    """Body names by position, and the reserved and duplicate ones."""
+    errors: list[InitErrorDetails] = []
+    names: dict[str, int] = {}
+    for i, b in enumerate(bodies):
+        if b.name in ("ground", "barrier"):
+            errors.append(
+                field_error(("bodies", i, "name"), "reserved_name", "'ground' and 'barrier' are reserved", b.name)
+            )
+        elif b.name in names:
+            errors.append(field_error(("bodies", i, "name"), "duplicate_name", "duplicate body name", b.name))
+        names.setdefault(b.name, i)
+    return names, errors
+
+
+def _end_errors(i: int, e: Any, names: dict[str, int]) -> list[InitErrorDetails]:
+    """Dangling, misplaced fixed-point and self-referencing ends of element ``i``."""
+    errors: list[InitErrorDetails] = []
+    for end, fixed_ok, other in (("front", "barrier", "ground"), ("rear", "ground", "barrier")):
+        v = getattr(e, end)
+        if v == other:
+            errors.append(
+                field_error(("elements", i, end), "misplaced_fixed_point", f"'{other}' cannot be the {end} end", v)
+            )
+        elif v != fixed_ok and v not in names:
+            errors.append(field_error(("elements", i, end), "dangling_name", "no body of that name", v))
+    if e.front == e.rear:
+        errors.append(
+            field_error(("elements", i, "rear"), "self_reference", "an element cannot join a body to itself", e.rear)
+        )
+    return errors
+
+
+class _Joined:
+    """Which bodies the elements connect, to each other or to a fixed point (union-find)."""
+
+    WORLD = "*fixed*"  # ground and barrier; not a valid body name
+
+    def __init__(self, bodies: list[str]) -> None:
+        self.bodies = bodies
+        self.parent = {b: b for b in bodies} | {self.WORLD: self.WORLD}
+
+    def root(self, x: str) -> str:
+        """The representative of ``x``'s group."""
+        while self.parent[x] != x:
+            self.parent[x] = self.parent[self.parent[x]]
+            x = self.parent[x]
+        return x
+
+    def join(self, front: str, rear: str) -> None:
+        """The two ends of an element are now connected."""
+        a = self.WORLD if front == "barrier" else front
+        b = self.WORLD if rear == "ground" else rear
+        self.parent[self.root(a)] = self.root(b)
+
+    def strays(self) -> list[int]:
+        """Positions of the bodies not connected to the first one (none for a single body)."""
+        if len(self.bodies) < 2:
+            return []
+        main = self.root(self.bodies[0])
+        return [i for i, b in enumerate(self.bodies) if self.root(b) != main]
 
 
 def to_solver_element(e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Any:
@@ -274,10 +325,17 @@ def to_solver_element(e: LinearSpec | ElasticPlasticSpec | ContactSpec) -> Any:
     ku = math.inf if e.unloading_stiffness == "rigid" else float(e.unloading_stiffness)
     if e.curve is not None and (e.stiffness is not None or e.yield_force is not None or e.hardening_stiffness):
         raise ValueError("give either curve or stiffness/yield_force/hardening_stiffness, not both")
-    return ElasticPlastic(e.name, e.front, e.rear, stiffness=e.stiffness, yield_force=e.yield_force,
-                          hardening_stiffness=e.hardening_stiffness,
-                          curve=tuple((float(d), float(f)) for d, f in e.curve) if e.curve is not None else None,
-                          unloading_stiffness=ku, damping=e.damping)
+    return ElasticPlastic(
+        e.name,
+        e.front,
+        e.rear,
+        stiffness=e.stiffness,
+        yield_force=e.yield_force,
+        hardening_stiffness=e.hardening_stiffness,
+        curve=tuple((float(d), float(f)) for d, f in e.curve) if e.curve is not None else None,
+        unloading_stiffness=ku,
+        damping=e.damping,
+    )
 
 
 class SimulationSpec(Strict):
@@ -295,10 +353,12 @@ class SimulationSpec(Strict):
 
 PAPER_EXAMPLE: dict[str, Any] = {
     "name": "paper baseline",
-    "vehicle": {"bumper_beam": {"mass": 2.0, "stiffness": 50000, "damping": 300},
-                "crash_box_left": {"mass": 0.3, "stiffness": 40000, "damping": 250},
-                "crash_box_right": {"mass": 0.3, "stiffness": 40000, "damping": 250},
-                "chassis": {"mass": 250.0, "stiffness": 100000, "damping": 5000}},
+    "vehicle": {
+        "bumper_beam": {"mass": 2.0, "stiffness": 50000, "damping": 300},
+        "crash_box_left": {"mass": 0.3, "stiffness": 40000, "damping": 250},
+        "crash_box_right": {"mass": 0.3, "stiffness": 40000, "damping": 250},
+        "chassis": {"mass": 250.0, "stiffness": 100000, "damping": 5000},
+    },
     "impact": {"pulse": "half_sine", "peak_force": 72000, "duration": 0.2, "initial_velocity": 0.0},
     "simulation": {"end_time": 2.0, "output_interval": 0.001},
 }
@@ -306,13 +366,30 @@ PAPER_EXAMPLE: dict[str, Any] = {
 
 BARRIER_EXAMPLE: dict[str, Any] = {
     "name": "body and belted occupant into a rigid wall",
-    "model": {"bodies": [{"name": "body", "mass": 1200.0}, {"name": "occupant", "mass": 80.0}],
-              "elements": [
-                  {"law": "elastic_plastic", "name": "front", "front": "barrier", "rear": "body",
-                   "stiffness": 1.2e6, "yield_force": 2.5e5, "hardening_stiffness": 1e5,
-                   "unloading_stiffness": 2e7},
-                  {"law": "contact", "name": "belt", "front": "body", "rear": "occupant", "stiffness": 1e5,
-                   "damping": 1e3, "gap": 0.05}]},
+    "model": {
+        "bodies": [{"name": "body", "mass": 1200.0}, {"name": "occupant", "mass": 80.0}],
+        "elements": [
+            {
+                "law": "elastic_plastic",
+                "name": "front",
+                "front": "barrier",
+                "rear": "body",
+                "stiffness": 1.2e6,
+                "yield_force": 2.5e5,
+                "hardening_stiffness": 1e5,
+                "unloading_stiffness": 2e7,
+            },
+            {
+                "law": "contact",
+                "name": "belt",
+                "front": "body",
+                "rear": "occupant",
+                "stiffness": 1e5,
+                "damping": 1e3,
+                "gap": 0.05,
+            },
+        ],
+    },
     "impact": {"kind": "rigid_barrier", "speed": 15.6, "reference_body": "body"},
     "simulation": {"end_time": 0.2, "output_interval": 0.0001},
 }
@@ -335,25 +412,37 @@ class Scenario(Strict):
             raise ValueError("give either vehicle or model, not both")
         errors: list[InitErrorDetails] = []
         imp = self.impact
-        names = [b.name for b in self.model.bodies] if self.model is not None else [
-            "bumper_beam", "crash_box_left", "crash_box_right", "chassis"]
+        names = (
+            [b.name for b in self.model.bodies]
+            if self.model is not None
+            else ["bumper_beam", "crash_box_left", "crash_box_right", "chassis"]
+        )
         for key in ("body", "reference_body"):
             v = getattr(imp, key)
             if v is not None and v not in names:
                 errors.append(field_error(("impact", key), "dangling_name", "no body of that name", v))
         if imp.body is not None and self.model is None:
-            errors.append(field_error(("impact", "body"), "not_applicable", "the four-mass vehicle is loaded "
-                                       "on its bumper_beam", imp.body))
-        if imp.kind == "rigid_barrier" and (self.model is None or not any(
-                e.front == "barrier" for e in self.model.elements)):
-            errors.append(field_error(("impact", "kind"), "no_barrier_element", "a rigid_barrier impact needs a "
-                                       "model with an element whose front is 'barrier'", imp.kind))
+            errors.append(
+                field_error(
+                    ("impact", "body"), "not_applicable", "the four-mass vehicle is loaded on its bumper_beam", imp.body
+                )
+            )
+        if imp.kind == "rigid_barrier" and (
+            self.model is None or not any(e.front == "barrier" for e in self.model.elements)
+        ):
+            errors.append(
+                field_error(
+                    ("impact", "kind"),
+                    "no_barrier_element",
+                    "a rigid_barrier impact needs a model with an element whose front is 'barrier'",
+                    imp.kind,
+                )
+            )
         if errors:
             raise ValidationError.from_exception_data("Scenario", errors)
         if self.model is None and self.vehicle is None:
             self.vehicle = Vehicle()
         return self
-
 
 
 State = Literal["queued", "running", "succeeded", "failed"]
@@ -372,9 +461,11 @@ class SimulationResource(BaseModel):
     scenario: Scenario
     error: Problem | None = Field(None, description="Present only when failed")
     metrics: dict[str, dict[str, Any]] | None = Field(
-        None, description="Per body: max/min displacement [m], velocity [m/s], acceleration [m/s^2] and their "
-                          "times [s], settling_time [s]; 'elements': per element max/min force [N], deformation "
-                          "[m], absorbed and dissipated energy [J]; 'energy': final energy terms [J]")
+        None,
+        description="Per body: max/min displacement [m], velocity [m/s], acceleration [m/s^2] and their "
+        "times [s], settling_time [s]; 'elements': per element max/min force [N], deformation "
+        "[m], absorbed and dissipated energy [J]; 'energy': final energy terms [J]",
+    )
     links: dict[str, str] = Field(default_factory=dict)
 
 
@@ -391,5 +482,5 @@ class TimeSeries(BaseModel):
     time: list[float] = Field(description="Sample times [s]")
     channels: dict[str, list[float]] = Field(
         description="<body>.displacement [m] | velocity [m/s] | acceleration [m/s^2], <element>.force [N] | "
-                    "deformation [m], energy.<term> [J]")
-
+        "deformation [m], energy.<term> [J]"
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Simulation use cases: accept a scenario, run it as a job, list, read metrics, histories and severity."""
 
 from __future__ import annotations
@@ -31,8 +32,10 @@ KIND = "simulation"
 
 def _limit(pointer: str, detail: str, summary: str) -> InvalidScenario:
     field = pointer.strip("/").replace("/", ".")
-    return InvalidScenario(summary, errors=[{"source": "body", "pointer": pointer, "field": field, "detail": detail,
-                                             "code": "too_many_samples"}])
+    return InvalidScenario(
+        summary,
+        errors=[{"source": "body", "pointer": pointer, "field": field, "detail": detail, "code": "too_many_samples"}],
+    )
 
 
 def check_limits(scenario: Scenario, settings: Settings) -> None:
@@ -40,12 +43,18 @@ def check_limits(scenario: Scenario, settings: Settings) -> None:
     sim = scenario.simulation
     ratio = sim.end_time / sim.output_interval
     if not ratio < settings.max_samples:  # also catches an infinite ratio
-        raise _limit("/simulation/output_interval", f"end_time / output_interval + 1 must be <= {settings.max_samples}",
-                     f"{ratio + 1:.6g} output samples exceed the limit of {settings.max_samples}")
+        raise _limit(
+            "/simulation/output_interval",
+            f"end_time / output_interval + 1 must be <= {settings.max_samples}",
+            f"{ratio + 1:.6g} output samples exceed the limit of {settings.max_samples}",
+        )
     samples = scenario.impact.samples
     if samples is not None and len(samples) > settings.max_tabulated_points:
-        raise _limit("/impact/samples", f"at most {settings.max_tabulated_points} samples",
-                     f"{len(samples)} pulse samples exceed the limit of {settings.max_tabulated_points}")
+        raise _limit(
+            "/impact/samples",
+            f"at most {settings.max_tabulated_points} samples",
+            f"{len(samples)} pulse samples exceed the limit of {settings.max_tabulated_points}",
+        )
 
 
 def prepare(scenario: Scenario, settings: Settings) -> Run:
@@ -57,8 +66,9 @@ def prepare(scenario: Scenario, settings: Settings) -> Run:
         raise InvalidScenario(f"the solver refuses this scenario: {exc}") from exc
 
 
-def create_simulation(*, session: Session, settings: Settings, scenario: Scenario,
-                      idempotency_key: str | None) -> tuple[Simulation, Run | None]:
+def create_simulation(
+    *, session: Session, settings: Settings, scenario: Scenario, idempotency_key: str | None
+) -> tuple[Simulation, Run | None]:
     """Insert the job row (or find the idempotent twin); returns (simulation, run to dispatch or None)."""
     idempotency_key = idempotency_key or None  # an empty header is no key
     run = prepare(scenario, settings)
@@ -71,13 +81,29 @@ def create_simulation(*, session: Session, settings: Settings, scenario: Scenari
             if twin_hash != body_hash:
                 raise IdempotencyConflict(
                     "this Idempotency-Key was used with a different scenario",
-                    errors=[{"source": "header", "pointer": "/Idempotency-Key", "field": "Idempotency-Key",
-                             "detail": "key reused with another body", "code": "idempotency_conflict"}])
+                    errors=[
+                        {
+                            "source": "header",
+                            "pointer": "/Idempotency-Key",
+                            "field": "Idempotency-Key",
+                            "detail": "key reused with another body",
+                            "code": "idempotency_conflict",
+                        }
+                    ],
+                )
             return twin, None
     now = utcnow()
-    sim = Simulation(id=str(uuid.uuid4()), name=scenario.name, state=JobState.queued,
-                     scenario=scenario.model_dump(mode="json"), request_hash=digest, idempotency_key=idempotency_key,
-                     attempts=0, created_at=now, updated_at=now)
+    sim = Simulation(
+        id=str(uuid.uuid4()),
+        name=scenario.name,
+        state=JobState.queued,
+        scenario=scenario.model_dump(mode="json"),
+        request_hash=digest,
+        idempotency_key=idempotency_key,
+        attempts=0,
+        created_at=now,
+        updated_at=now,
+    )
     source = repo.find_reusable(session=session, request_hash=digest) if settings.reuse_results else None
     repo.add_simulation(session=session, sim=sim)
     if source is not None:
@@ -101,15 +127,17 @@ def run_job(ctx: JobContext) -> None:
         try:
             run = build_run(Scenario.model_validate(doc))
         except (ValidationError, ValueError) as exc:
-            raise JobFailed("invalid-scenario", "Invalid scenario", f"the stored scenario no longer solves: {exc}",
-                            status=422) from exc
+            raise JobFailed(
+                "invalid-scenario", "Invalid scenario", f"the stored scenario no longer solves: {exc}", status=422
+            ) from exc
     ctx.run(worker.execute, ctx.job_id, run)
 
 
 def job_kind(settings: Settings) -> JobKind:
     """How the runner runs simulations."""
-    return JobKind(KIND, Simulation, run_job, timeout=settings.job_timeout, attempts=settings.job_attempts,
-                   slots=settings.workers)
+    return JobKind(
+        KIND, Simulation, run_job, timeout=settings.job_timeout, attempts=settings.job_attempts, slots=settings.workers
+    )
 
 
 def get_simulation(*, session: Session, sim_id: str) -> Simulation:
@@ -123,10 +151,15 @@ def get_simulation(*, session: Session, sim_id: str) -> Simulation:
 def to_resource(sim: Simulation) -> dict[str, Any]:
     """The API representation of a simulation row."""
     return {
-        "id": sim.id, "name": sim.name, "state": sim.state.value, "done": sim.state in TERMINAL,
-        "created_at": as_utc(sim.created_at), "started_at": as_utc(sim.started_at),
+        "id": sim.id,
+        "name": sim.name,
+        "state": sim.state.value,
+        "done": sim.state in TERMINAL,
+        "created_at": as_utc(sim.created_at),
+        "started_at": as_utc(sim.started_at),
         "finished_at": as_utc(sim.finished_at),
-        "scenario": sim.scenario, "error": sim.error if sim.state == JobState.failed else None,
+        "scenario": sim.scenario,
+        "error": sim.error if sim.state == JobState.failed else None,
         "metrics": sim.metrics if sim.state == JobState.succeeded else None,
         "links": {"self": f"/v1/simulations/{sim.id}", "timeseries": f"/v1/simulations/{sim.id}/timeseries"},
     }
@@ -140,24 +173,42 @@ def metric_bounds(params: dict[str, str]) -> list[tuple[str, str, float]]:
         if not m:
             continue
         if m["metric"].split(".", 1)[1] not in METRIC_KEYS:
-            raise InvalidScenario(f"{m['metric']} is not a metric", errors=[
-                {"source": "query", "pointer": f"/{key}", "field": key,
-                 "detail": f"unknown metric; metric names end in one of {sorted(METRIC_KEYS)}",
-                 "code": "unknown_metric"}])
+            raise InvalidScenario(
+                f"{m['metric']} is not a metric",
+                errors=[
+                    {
+                        "source": "query",
+                        "pointer": f"/{key}",
+                        "field": key,
+                        "detail": f"unknown metric; metric names end in one of {sorted(METRIC_KEYS)}",
+                        "code": "unknown_metric",
+                    }
+                ],
+            )
         try:
             value = float(raw)
         except ValueError:
             value = float("nan")
         if not np.isfinite(value):
-            raise InvalidScenario(f"{key} must be a finite number", errors=[
-                {"source": "query", "pointer": f"/{key}", "field": key, "detail": "not a finite number",
-                 "code": "float_parsing"}])
+            raise InvalidScenario(
+                f"{key} must be a finite number",
+                errors=[
+                    {
+                        "source": "query",
+                        "pointer": f"/{key}",
+                        "field": key,
+                        "detail": "not a finite number",
+                        "code": "float_parsing",
+                    }
+                ],
+            )
         out.append((m["metric"], m["op"], value))
     return out
 
 
-def timeseries(*, session: Session, sim: Simulation, channels: list[str] | None) -> tuple[np.ndarray, dict[str,
-                                                                                                       np.ndarray]]:
+def timeseries(
+    *, session: Session, sim: Simulation, channels: list[str] | None
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Time vector and the selected channels of a succeeded run."""
     if sim.state != JobState.succeeded:
         raise NotReady(f"simulation {sim.id} is {sim.state.value}")
@@ -173,9 +224,19 @@ def timeseries(*, session: Session, sim: Simulation, channels: list[str] | None)
     if channels:
         unknown = [c for c in channels if c not in every]
         if unknown:
-            raise InvalidScenario(f"unknown channel(s): {', '.join(unknown)}", errors=[
-                {"source": "query", "pointer": "/channels", "field": "channels",
-                 "detail": f"unknown channel {c!r}", "code": "unknown_channel"} for c in unknown])
+            raise InvalidScenario(
+                f"unknown channel(s): {', '.join(unknown)}",
+                errors=[
+                    {
+                        "source": "query",
+                        "pointer": "/channels",
+                        "field": "channels",
+                        "detail": f"unknown channel {c!r}",
+                        "code": "unknown_channel",
+                    }
+                    for c in unknown
+                ],
+            )
         names = channels
     else:
         names = list(every)
@@ -190,8 +251,9 @@ def body_names(*, session: Session, sim: Simulation) -> list[str]:
     return [c.removesuffix(".displacement") for c in channels if c.endswith(".displacement")]
 
 
-def simulation_severity(*, session: Session, sim: Simulation, body: str | None, cfcs: dict[str, str],
-                        constants: str) -> dict[str, Any]:
+def simulation_severity(
+    *, session: Session, sim: Simulation, body: str | None, cfcs: dict[str, str], constants: str
+) -> dict[str, Any]:
     """Crash-severity metrics of a simulated body's pulse (default: the impact reference body, else chassis)."""
     if sim.state != JobState.succeeded:
         raise NotReady(f"simulation {sim.id} is {sim.state.value}")
@@ -200,10 +262,25 @@ def simulation_severity(*, session: Session, sim: Simulation, body: str | None, 
         ref = ((sim.metrics or {}).get("impact") or {}).get("reference_body")
         body = ref if ref in names else ("chassis" if "chassis" in names else names[-1])
     if body not in names:
-        raise InvalidScenario(f"no body {body!r}", errors=[
-            {"source": "query", "pointer": "/body", "field": "body", "detail": f"the model's bodies are {names}",
-             "code": "unknown_body"}])
+        raise InvalidScenario(
+            f"no body {body!r}",
+            errors=[
+                {
+                    "source": "query",
+                    "pointer": "/body",
+                    "field": "body",
+                    "detail": f"the model's bodies are {names}",
+                    "code": "unknown_body",
+                }
+            ],
+        )
     t, data = timeseries(session=session, sim=sim, channels=[f"{body}.acceleration", f"{body}.velocity"])
     t, a, v0 = simulation_series(data, t, body)
-    return severity_report({body: (t, a)}, impact_speed=v0, cfcs=cfcs, constants=constants, bias=False,
-                           source={"simulation": sim.id, "body": body})
+    return severity_report(
+        {body: (t, a)},
+        impact_speed=v0,
+        cfcs=cfcs,
+        constants=constants,
+        bias=False,
+        source={"simulation": sim.id, "body": body},
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The simulation task, run in a worker process: solve, then store the outcome there in one transaction."""
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from .schemas import Scenario
 
 
 def _failed(detail: str) -> dict[str, Any]:
-    return {"ok": False, "problem": {"type": TYPE_BASE + "solver-failed", "title": "Solver failed", "status": 422,
-                                     "detail": detail}}
+    return {
+        "ok": False,
+        "problem": {"type": TYPE_BASE + "solver-failed", "title": "Solver failed", "status": 422, "detail": detail},
+    }
 
 
 def solve(run: Run) -> dict[str, Any]:
@@ -36,9 +39,19 @@ def solve(run: Run) -> dict[str, Any]:
     if not all(np.all(np.isfinite(v)) for v in channels.values()) or not all(math.isfinite(x) for x in flat.values()):
         return _failed("the response is not finite")
     names, data = pack(channels)
-    return {"ok": True, "metrics": metrics, "flat": flat,
-            "history": {"n_samples": int(res.t.size), "output_interval": run.output_interval, "channels": names,
-                        "codec": CODEC, "data": data, "derivation": derivation_of(run.model)}}
+    return {
+        "ok": True,
+        "metrics": metrics,
+        "flat": flat,
+        "history": {
+            "n_samples": int(res.t.size),
+            "output_interval": run.output_interval,
+            "channels": names,
+            "codec": CODEC,
+            "data": data,
+            "derivation": derivation_of(run.model),
+        },
+    }
 
 
 def execute(sim_id: str, run: Run) -> bool:

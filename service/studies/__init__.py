@@ -1,1 +1,2 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Design studies: designs, vectorised evaluation, sensitivity, optimisation, the stored row table."""

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Study designs: the parameter space and the rows of grid, sample and sensitivity studies, chunk by chunk."""
 
 from __future__ import annotations
@@ -32,9 +33,13 @@ class Space:
         """The request's parameters (grid values or bounds)."""
         lo = np.array([p.lower if p.lower is not None else min(p.values or [0.0]) for p in req.parameters])
         hi = np.array([p.upper if p.upper is not None else max(p.values or [0.0]) for p in req.parameters])
-        return cls(paths=tuple(p.path for p in req.parameters), lower=lo, upper=hi,
-                   log=np.array([p.scale == "log" for p in req.parameters]),
-                   values=tuple(tuple(p.values) if p.values is not None else None for p in req.parameters))
+        return cls(
+            paths=tuple(p.path for p in req.parameters),
+            lower=lo,
+            upper=hi,
+            log=np.array([p.scale == "log" for p in req.parameters]),
+            values=tuple(tuple(p.values) if p.values is not None else None for p in req.parameters),
+        )
 
     @property
     def dim(self) -> int:
@@ -100,8 +105,11 @@ def local_rows(space: Space, base: np.ndarray) -> np.ndarray:
 def salib_problem(space: Space) -> dict[str, Any]:
     lo = np.where(space.log, np.log(np.where(space.log, space.lower, 1.0)), space.lower)
     hi = np.where(space.log, np.log(np.where(space.log, space.upper, 1.0)), space.upper)
-    return {"num_vars": space.dim, "names": list(space.paths), "bounds": [[float(a), float(b)] for a, b in
-                                                                          zip(lo, hi, strict=True)]}
+    return {
+        "num_vars": space.dim,
+        "names": list(space.paths),
+        "bounds": [[float(a), float(b)] for a, b in zip(lo, hi, strict=True)],
+    }
 
 
 def saltelli_rows(space: Space, n: int, seed: int) -> np.ndarray:
@@ -137,7 +145,7 @@ def design_chunks(req: StudyRequest, space: Space, base: np.ndarray, chunk: int)
             # Latin hypercube strata span the whole design; it is drawn at once (8 bytes x P per row)
             U = eng.random(n)
             for a in range(0, n, chunk):
-                yield space.from_unit(U[a:a + chunk])
+                yield space.from_unit(U[a : a + chunk])
         else:
             for a in range(0, n, chunk):
                 with warnings.catch_warnings():  # balance is a property of the whole sequence, not of a chunk
@@ -149,6 +157,6 @@ def design_chunks(req: StudyRequest, space: Space, base: np.ndarray, chunk: int)
         if req.n:
             rows = np.vstack([rows, saltelli_rows(space, int(req.n), req.seed)])
         for a in range(0, rows.shape[0], chunk):
-            yield rows[a:a + chunk]
+            yield rows[a : a + chunk]
     else:
         raise ValueError(f"{req.kind} studies have no fixed design")

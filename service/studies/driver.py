@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The study job's body: the design streamed through the pool chunk by chunk, stored as chunks finish.
 
 The study row is the source of truth: the chunks already stored are skipped when an interrupted study resumes,
@@ -15,7 +16,6 @@ from typing import Any
 import numpy as np
 from sqlalchemy.orm import Session
 
-from ..kit.codec import CODEC
 from ..kit.db import session_scope, utcnow
 from ..kit.jobs import JobState
 from ..kit.pool import Task
@@ -43,12 +43,19 @@ class Stopping(Exception):
     """The service is stopping: the study stays unfinished and resumes at the next start."""
 
 
-def _store(ctx: JobContext, position: int, first: int, X: np.ndarray, Y: np.ndarray,
-           ok: np.ndarray) -> JobState | None:
+def _store(ctx: JobContext, position: int, first: int, X: np.ndarray, Y: np.ndarray, ok: np.ndarray) -> JobState | None:
     """One chunk of rows in its own transaction; returns the study's state afterwards (None if deleted)."""
     with session_scope(ctx.sessions) as s:
-        return repo.add_chunk(session=s, study_id=ctx.job_id, position=position, first_row=first, n_rows=X.shape[0],
-                              failed=int((~ok).sum()), codec=CODEC, data=pack_rows(X, Y, ok), now=utcnow())
+        return repo.add_chunk(
+            session=s,
+            study_id=ctx.job_id,
+            position=position,
+            first_row=first,
+            n_rows=X.shape[0],
+            failed=int((~ok).sum()),
+            data=pack_rows(X, Y, ok),
+            now=utcnow(),
+        )
 
 
 def _halted(ctx: JobContext, state: JobState | None) -> bool:
@@ -57,8 +64,9 @@ def _halted(ctx: JobContext, state: JobState | None) -> bool:
     return state != JobState.running or ctx.cancelled()
 
 
-def _stream(ctx: JobContext, req: StudyRequest, space: Space, base: np.ndarray, evaluator: Evaluator,
-            chunk: int) -> None:
+def _stream(
+    ctx: JobContext, req: StudyRequest, space: Space, base: np.ndarray, evaluator: Evaluator, chunk: int
+) -> None:
     """Evaluate the design's chunks, a few in flight, storing each as it finishes; stop at a cancel or a delete."""
     with session_scope(ctx.sessions) as s:
         stored = repo.chunk_positions(session=s, study_id=ctx.job_id)
@@ -95,16 +103,19 @@ def _stream(ctx: JobContext, req: StudyRequest, space: Space, base: np.ndarray, 
 
 def _evaluate(ctx: JobContext, evaluator: Evaluator) -> Evaluate:
     """Rows evaluated in the pool, split across the workers."""
+
     def run(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         parts = np.array_split(X, min(ctx.runner.pool.workers, X.shape[0]))
         tasks = [ctx.submit(evaluate_chunk, evaluator, p) for p in parts]
         out = [t.result() for t in tasks]
         return np.vstack([y for y, _ in out]), np.concatenate([ok for _, ok in out])
+
     return run
 
 
-def _optimise(ctx: JobContext, req: StudyRequest, space: Space, metrics: tuple[str, ...],
-              evaluator: Evaluator) -> dict[str, Any]:
+def _optimise(
+    ctx: JobContext, req: StudyRequest, space: Space, metrics: tuple[str, ...], evaluator: Evaluator
+) -> dict[str, Any]:
     with session_scope(ctx.sessions) as s:
         repo.clear_chunks(session=s, study_id=ctx.job_id, now=utcnow())  # deterministic: rerun from the seed
     counter: dict[str, Any] = {"pos": 0, "rows": 0, "state": JobState.running}
@@ -114,8 +125,7 @@ def _optimise(ctx: JobContext, req: StudyRequest, space: Space, metrics: tuple[s
         counter["pos"] += 1
         counter["rows"] += X.shape[0]
 
-    out = optimise(req, space, metrics, _evaluate(ctx, evaluator), record,
-                   lambda: _halted(ctx, counter["state"]))
+    out = optimise(req, space, metrics, _evaluate(ctx, evaluator), record, lambda: _halted(ctx, counter["state"]))
     with session_scope(ctx.sessions) as s:
         row = repo.get_study(session=s, study_id=ctx.job_id)
         if row is not None and row.state == JobState.running:
@@ -123,8 +133,9 @@ def _optimise(ctx: JobContext, req: StudyRequest, space: Space, metrics: tuple[s
     return out
 
 
-def _sensitivity(session: Session, row: Study, req: StudyRequest, space: Space, base: np.ndarray,
-                 metrics: tuple[str, ...]) -> dict[str, Any]:
+def _sensitivity(
+    session: Session, row: Study, req: StudyRequest, space: Space, base: np.ndarray, metrics: tuple[str, ...]
+) -> dict[str, Any]:
     """Local elasticities and, with ``n``, Sobol indices, a bounded group of metric columns at a time."""
     nloc = 1 + 4 * space.dim
     local: dict[str, Any] = {}
@@ -138,15 +149,17 @@ def _sensitivity(session: Session, row: Study, req: StudyRequest, space: Space, 
     return {"local": local} | ({"sobol": sobol} if req.n else {})
 
 
-def _keep(ctx: JobContext, settings: Settings, req: StudyRequest, plan: Plan,
-          summary: dict[str, Any]) -> list[dict[str, Any]]:
+def _keep(
+    ctx: JobContext, settings: Settings, req: StudyRequest, plan: Plan, summary: dict[str, Any]
+) -> list[dict[str, Any]]:
     """Run the best rows as ordinary simulations, with histories."""
     out, dispatch = [], []
     with session_scope(ctx.sessions) as s:
-        for r in summary.get("best", [])[:req.keep_histories]:
+        for r in summary.get("best", [])[: req.keep_histories]:
             x = [r["parameters"][p.path] for p in req.parameters]
-            sc = Scenario.model_validate(set_values(plan.doc, plan.params, x) | {"name": f"{req.name} row "
-                                                                                        f"{r['index']}"})
+            sc = Scenario.model_validate(
+                set_values(plan.doc, plan.params, x) | {"name": f"{req.name} row {r['index']}"}
+            )
             sim, run = simulations.create_simulation(session=s, settings=settings, scenario=sc, idempotency_key=None)
             out.append({"row": r["index"], "simulation_id": sim.id, "link": f"/v1/simulations/{sim.id}"})
             if run is not None:
@@ -194,11 +207,25 @@ def fail_study(session: Session, study_id: str, problem: dict[str, Any], now: da
     if row is None:
         return
     summary = summarise(session=session, row=row, req=StudyRequest.model_validate(row.request))
-    repo.finish_study(session=session, study_id=study_id, now=now, summary=summary, result=None, error=problem,
-                      message=str(problem.get("detail"))[:500])
+    repo.finish_study(
+        session=session,
+        study_id=study_id,
+        now=now,
+        summary=summary,
+        result=None,
+        error=problem,
+        message=str(problem.get("detail"))[:500],
+    )
 
 
 def job_kind(settings: Settings) -> JobKind:
     """How the runner runs studies (each spreads its chunks over the whole pool)."""
-    return JobKind(KIND, Study, partial(run_job, settings=settings), timeout=settings.job_timeout, attempts=MAX_STARTS,
-                   slots=settings.concurrent_studies, fail=fail_study)
+    return JobKind(
+        KIND,
+        Study,
+        partial(run_job, settings=settings),
+        timeout=settings.job_timeout,
+        attempts=MAX_STARTS,
+        slots=settings.concurrent_studies,
+        fail=fail_study,
+    )

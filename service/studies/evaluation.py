@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Evaluating a study's rows: vectorised by :func:`solver.batch_peaks` where the model allows, else run by run."""
 
 from __future__ import annotations
@@ -33,10 +34,15 @@ def batch_plan(run: Run, params: list[Parameter], metrics: tuple[str, ...]) -> C
 
 def _base_arrays(model: LinearModel) -> dict[str, np.ndarray]:
     pulses = [ld.pulse for ld in model.loads]
-    return {"masses": model.masses, "stiffness": model.stiffnesses, "damping": model.dampings,
-            "initial_displacement": model.x0, "initial_velocity": model.v0,
-            "peak_force": np.array([float(getattr(p, "peak_force", np.nan)) for p in pulses]),
-            "duration": np.array([float(getattr(pulses[0], "duration", np.nan))]) if pulses else np.zeros(1)}
+    return {
+        "masses": model.masses,
+        "stiffness": model.stiffnesses,
+        "damping": model.dampings,
+        "initial_displacement": model.x0,
+        "initial_velocity": model.v0,
+        "peak_force": np.array([float(getattr(p, "peak_force", np.nan)) for p in pulses]),
+        "duration": np.array([float(getattr(pulses[0], "duration", np.nan))]) if pulses else np.zeros(1),
+    }
 
 
 @dataclass(frozen=True)
@@ -76,8 +82,7 @@ class Evaluator:
             wanted.setdefault(f"{body}.{key.rsplit('_', 1)[1]}", set()).add("max" if "max_" in key else "min")
         extrema = [next(iter(w)) if len(w) == 1 else "both" for w in wanted.values()]
         try:
-            bp = batch_peaks(self.run.model, end_time=self.run.end_time, channels=list(wanted), extrema=extrema,
-                             **args)
+            bp = batch_peaks(self.run.model, end_time=self.run.end_time, channels=list(wanted), extrema=extrema, **args)
         except ValueError:
             return self._loop(X)  # some rows are out of the batch evaluator's domain: one by one
         Y = np.empty((m, len(self.metrics)))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Tables: design-study jobs and their rows, stored chunk by chunk."""
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ class Study(JobColumns, Base):
     __tablename__ = "studies"
 
     kind: Mapped[str] = mapped_column(String(16))
-    state: Mapped[JobState] = mapped_column(Enum(JobState, name="study_state", native_enum=False, length=16),
-                                            index=True)
+    state: Mapped[JobState] = mapped_column(
+        Enum(JobState, name="study_state", native_enum=False, length=16), index=True
+    )
     request: Mapped[dict[str, Any]] = mapped_column(JSON)
     columns: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     rows_total: Mapped[int] = mapped_column(Integer, default=0)
@@ -27,8 +29,9 @@ class Study(JobColumns, Base):
     summary: Mapped[dict[str, Any] | None] = mapped_column(JSON)
     result: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
-    chunks: Mapped[list[StudyChunk]] = relationship(cascade="all, delete-orphan", passive_deletes=True,
-                                                    order_by="StudyChunk.position")
+    chunks: Mapped[list[StudyChunk]] = relationship(
+        cascade="all, delete-orphan", passive_deletes=True, order_by="StudyChunk.position"
+    )
 
     __table_args__ = (Index("ix_studies_created_at_id", "created_at", "id"),)
 

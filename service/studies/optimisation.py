@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Optimisation studies: differential evolution under metric constraints, and a least-squares polish for targets."""
 
 from __future__ import annotations
@@ -51,9 +52,14 @@ def penalised(req: StudyRequest, metrics: tuple[str, ...], Y: np.ndarray, ok: np
     return np.where(ok & np.isfinite(score), score, 1e30)
 
 
-def optimise(req: StudyRequest, space: Space, metrics: tuple[str, ...], evaluate: Evaluate,
-             record: Callable[[np.ndarray, np.ndarray, np.ndarray], None],
-             cancelled: Callable[[], bool]) -> dict[str, Any]:
+def optimise(
+    req: StudyRequest,
+    space: Space,
+    metrics: tuple[str, ...],
+    evaluate: Evaluate,
+    record: Callable[[np.ndarray, np.ndarray, np.ndarray], None],
+    cancelled: Callable[[], bool],
+) -> dict[str, Any]:
     """Differential evolution (vectorised generations) under bound and metric constraints; targets add a polish.
 
     ``record(X, Y, ok)`` receives every evaluated generation; ``cancelled()`` stops at the next one.
@@ -78,15 +84,30 @@ def optimise(req: StudyRequest, space: Space, metrics: tuple[str, ...], evaluate
 
     def population(Ut: np.ndarray) -> np.ndarray:
         score, _ = run(Ut.T)
-        log.history.append({"generation": len(log.history), "evaluations": log.evaluations,
-                            "best_score": finite(log.best_score), "feasible": log.best_score < 1e12})
+        log.history.append(
+            {
+                "generation": len(log.history),
+                "evaluations": log.evaluations,
+                "best_score": finite(log.best_score),
+                "feasible": log.best_score < 1e12,
+            }
+        )
         return score
 
     message, status = "", "converged"
     try:
-        res = differential_evolution(population, [(0.0, 1.0)] * space.dim, vectorized=True, updating="deferred",
-                                     seed=req.seed, maxiter=req.max_iterations, popsize=req.population,
-                                     tol=req.tolerance, polish=False, init="latinhypercube")
+        res = differential_evolution(
+            population,
+            [(0.0, 1.0)] * space.dim,
+            vectorized=True,
+            updating="deferred",
+            seed=req.seed,
+            maxiter=req.max_iterations,
+            popsize=req.population,
+            tol=req.tolerance,
+            polish=False,
+            init="latinhypercube",
+        )
         message = str(res.message)
         status = "converged" if res.success else "stopped"
         if req.targets and log.best_x is not None:
@@ -94,32 +115,61 @@ def optimise(req: StudyRequest, space: Space, metrics: tuple[str, ...], evaluate
     except Stop:
         status, message = "cancelled", "cancelled; the best point so far is reported"
     feasible = log.best_score < 1e12
-    out: dict[str, Any] = {"status": status, "message": message, "evaluations": log.evaluations,
-                           "feasible": feasible, "history": log.history}
+    out: dict[str, Any] = {
+        "status": status,
+        "message": message,
+        "evaluations": log.evaluations,
+        "feasible": feasible,
+        "history": log.history,
+    }
     if log.best_x is not None and log.best_y is not None:
         by = log.best_y
-        out["optimum"] = {"parameters": dict(zip(space.paths, map(float, log.best_x), strict=True)),
-                          "metrics": {m: finite(v) for m, v in zip(metrics, by, strict=True)}}
-        out["constraints"] = [{"metric": c.metric, "op": c.op, "value": c.value,
-                               "achieved": finite(by[metrics.index(c.metric)]),
-                               "satisfied": bool(by[metrics.index(c.metric)] <= c.value if c.op == "<="
-                                                 else by[metrics.index(c.metric)] >= c.value)}
-                              for c in req.constraints]
+        out["optimum"] = {
+            "parameters": dict(zip(space.paths, map(float, log.best_x), strict=True)),
+            "metrics": {m: finite(v) for m, v in zip(metrics, by, strict=True)},
+        }
+        out["constraints"] = [
+            {
+                "metric": c.metric,
+                "op": c.op,
+                "value": c.value,
+                "achieved": finite(by[metrics.index(c.metric)]),
+                "satisfied": bool(
+                    by[metrics.index(c.metric)] <= c.value if c.op == "<=" else by[metrics.index(c.metric)] >= c.value
+                ),
+            }
+            for c in req.constraints
+        ]
         if req.objective is not None:
             f = by[metrics.index(req.objective.metric)]
-            out["objective"] = {"metric": req.objective.metric, "sense": req.objective.sense,
-                                "absolute": req.objective.absolute,
-                                "value": finite(abs(f) if req.objective.absolute else f)}
+            out["objective"] = {
+                "metric": req.objective.metric,
+                "sense": req.objective.sense,
+                "absolute": req.objective.absolute,
+                "value": finite(abs(f) if req.objective.absolute else f),
+            }
         if req.targets:
-            out["targets"] = [{"metric": t.metric, "target": t.value, "achieved": finite(by[metrics.index(t.metric)]),
-                               "relative_error": finite((by[metrics.index(t.metric)] - t.value)
-                                                      / (abs(t.value) if t.value != 0 else 1.0))}
-                              for t in req.targets]
+            out["targets"] = [
+                {
+                    "metric": t.metric,
+                    "target": t.value,
+                    "achieved": finite(by[metrics.index(t.metric)]),
+                    "relative_error": finite(
+                        (by[metrics.index(t.metric)] - t.value) / (abs(t.value) if t.value != 0 else 1.0)
+                    ),
+                }
+                for t in req.targets
+            ]
     return out
 
 
-def _polish(req: StudyRequest, space: Space, metrics: tuple[str, ...],
-            run: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], log: OptimisationLog) -> str:
+def _polish(
+    req: StudyRequest,
+    space: Space,
+    metrics: tuple[str, ...],
+    run: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    log: OptimisationLog,
+) -> str:
     """Bounded least squares on the target residuals from the best point, Jacobians in one batch each."""
     assert log.best_x is not None
     idx = [metrics.index(t.metric) for t in req.targets]
@@ -143,6 +193,14 @@ def _polish(req: StudyRequest, space: Space, metrics: tuple[str, ...],
         return cache[key]
 
     u0 = np.clip(space.to_unit(log.best_x), 0, 1)
-    fit = least_squares(lambda u: np.nan_to_num(get(u)[0], nan=1e6), u0, jac=lambda u: get(u)[1],
-                        bounds=(0.0, 1.0), max_nfev=20, xtol=1e-12, ftol=1e-14, gtol=1e-14)
+    fit = least_squares(
+        lambda u: np.nan_to_num(get(u)[0], nan=1e6),
+        u0,
+        jac=lambda u: get(u)[1],
+        bounds=(0.0, 1.0),
+        max_nfev=20,
+        xtol=1e-12,
+        ftol=1e-14,
+        gtol=1e-14,
+    )
     return f"least-squares polish: {fit.message}"

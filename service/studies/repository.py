@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Study queries: the job rows and their stored chunks. Functions only add/flush; the caller commits."""
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from typing import Any
 from sqlalchemy import delete, insert, select, update
 from sqlalchemy.orm import Session
 
+from ..kit.codec import CODEC
 from ..kit.jobs import TERMINAL, UNFINISHED, JobState, state_of
 from ..kit.pagination import newest_first
 from .models import Study, StudyChunk
@@ -48,37 +50,60 @@ def clear_chunks(*, session: Session, study_id: str, now: datetime) -> None:
     session.execute(update(Study).where(Study.id == study_id).values(rows_done=0, rows_failed=0, updated_at=now))
 
 
-def add_chunk(*, session: Session, study_id: str, position: int, first_row: int, n_rows: int, failed: int,
-              codec: str, data: bytes, now: datetime, total: int | None = None) -> JobState | None:
+def add_chunk(
+    *,
+    session: Session,
+    study_id: str,
+    position: int,
+    first_row: int,
+    n_rows: int,
+    failed: int,
+    data: bytes,
+    now: datetime,
+) -> JobState | None:
     """Store one chunk of rows and count it; returns the study's state afterwards (None if it was deleted)."""
     if state_of(session=session, table=Study, job_id=study_id) is None:
         return None
-    session.execute(insert(StudyChunk).values(study_id=study_id, position=position, first_row=first_row,
-                                              n_rows=n_rows, codec=codec, data=data))
-    values: dict[str, Any] = {"rows_done": Study.rows_done + n_rows, "rows_failed": Study.rows_failed + failed,
-                              "updated_at": now}
-    if total is not None:
-        values["rows_total"] = total
-    session.execute(update(Study).where(Study.id == study_id).values(**values))
+    session.execute(
+        insert(StudyChunk).values(
+            study_id=study_id, position=position, first_row=first_row, n_rows=n_rows, codec=CODEC, data=data
+        )
+    )
+    session.execute(
+        update(Study)
+        .where(Study.id == study_id)
+        .values(rows_done=Study.rows_done + n_rows, rows_failed=Study.rows_failed + failed, updated_at=now)
+    )
     return state_of(session=session, table=Study, job_id=study_id)
 
 
 def chunk_bounds(*, session: Session, study_id: str) -> list[tuple[int, int]]:
     """(first_row, n_rows) of every stored chunk, in row order (no data loaded)."""
-    q = (select(StudyChunk.first_row, StudyChunk.n_rows).where(StudyChunk.study_id == study_id)
-         .order_by(StudyChunk.first_row))
+    q = (
+        select(StudyChunk.first_row, StudyChunk.n_rows)
+        .where(StudyChunk.study_id == study_id)
+        .order_by(StudyChunk.first_row)
+    )
     return [(int(a), int(b)) for a, b in session.execute(q)]
 
 
 def chunk_data(*, session: Session, study_id: str, first_row: int) -> StudyChunk | None:
     """The chunk starting at ``first_row``."""
-    return session.scalars(select(StudyChunk).where(StudyChunk.study_id == study_id,
-                                                    StudyChunk.first_row == first_row)).first()
+    return session.scalars(
+        select(StudyChunk).where(StudyChunk.study_id == study_id, StudyChunk.first_row == first_row)
+    ).first()
 
 
-def finish_study(*, session: Session, study_id: str, now: datetime, summary: dict[str, Any] | None,
-                 result: dict[str, Any] | None, error: dict[str, Any] | None = None,
-                 message: str | None = None) -> None:
+def finish_study(
+    *,
+    session: Session,
+    study_id: str,
+    now: datetime,
+    summary: dict[str, Any] | None,
+    result: dict[str, Any] | None,
+    error: dict[str, Any] | None = None,
+    message: str | None = None,
+) -> None:
     """Terminal outcome; a study cancelled meanwhile stays cancelled but keeps its summary."""
     state = JobState.failed if error is not None else JobState.succeeded
     session.execute(update(Study).where(Study.id == study_id, Study.state.in_(UNFINISHED)).values(state=state))
@@ -91,7 +116,9 @@ def finish_study(*, session: Session, study_id: str, now: datetime, summary: dic
 
 def cancel_study(*, session: Session, study_id: str, now: datetime) -> bool:
     """Mark an unfinished study cancelled (the runner stops, summarises and sets finished_at); False if finished."""
-    res = session.execute(update(Study).where(Study.id == study_id, Study.state.not_in(TERMINAL))
-                          .values(state=JobState.cancelled, updated_at=now,
-                                  message="cancelled; the rows finished so far are kept"))
+    res = session.execute(
+        update(Study)
+        .where(Study.id == study_id, Study.state.not_in(TERMINAL))
+        .values(state=JobState.cancelled, updated_at=now, message="cancelled; the rows finished so far are kept")
+    )
     return bool(res.rowcount)  # type: ignore[attr-defined]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Study routes: start a study (long-running operation), poll, page its rows, download CSV, cancel, delete."""
 
 from __future__ import annotations
@@ -28,11 +29,21 @@ def _response(res: dict[str, object], status: int) -> FastJSON:
     return operation_response(model, f"/v1/studies/{model.id}", status)
 
 
-@router.post("", status_code=202, response_model=StudyResource, responses={
-    201: {"model": StudyResource, "description": "Finished within the wait (with ?wait=true)"},
-    202: {"model": StudyResource, "description": "Accepted; poll the Location"}, **PROBLEMS})
+@router.post(
+    "",
+    status_code=202,
+    response_model=StudyResource,
+    responses={
+        201: {"model": StudyResource, "description": "Finished within the wait (with ?wait=true)"},
+        202: {"model": StudyResource, "description": "Accepted; poll the Location"},
+        **PROBLEMS,
+    },
+)
 def create_study(
-    session: SessionDep, settings: SettingsDep, runner: RunnerDep, request: Annotated[StudyRequest, Body()],
+    session: SessionDep,
+    settings: SettingsDep,
+    runner: RunnerDep,
+    request: Annotated[StudyRequest, Body()],
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
 ) -> FastJSON:
     """Accept a study; its rows are evaluated in the worker pool chunk by chunk and stored as they finish."""
@@ -49,7 +60,8 @@ def create_study(
 
 @router.get("", response_model=StudyList, responses=PROBLEMS)
 def list_studies(
-    session: SessionDep, settings: SettingsDep,
+    session: SessionDep,
+    settings: SettingsDep,
     page_size: Annotated[int, Query(ge=0, description="Results per page (0 = default, capped)")] = 0,
     page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
 ) -> StudyList:
@@ -58,8 +70,9 @@ def list_studies(
     size, cursor = page_cursor(settings, page_size, page_token, filters)
     rows = repo.list_studies(session=session, cursor=cursor, limit=size + 1)
     nxt = next_page_token(rows, size, filters, settings)
-    return StudyList(studies=[StudyResource.model_validate(stu.to_resource(r)) for r in rows[:size]],
-                     next_page_token=nxt)
+    return StudyList(
+        studies=[StudyResource.model_validate(stu.to_resource(r)) for r in rows[:size]], next_page_token=nxt
+    )
 
 
 @router.get("/{study_id}", response_model=StudyResource, responses=PROBLEMS)
@@ -79,7 +92,9 @@ def cancel_study(study_id: StudyID, session: SessionDep, runner: RunnerDep) -> F
 
 @router.get("/{study_id}/rows", response_model=StudyRows, responses=PROBLEMS)
 def study_rows(
-    study_id: StudyID, session: SessionDep, settings: SettingsDep,
+    study_id: StudyID,
+    session: SessionDep,
+    settings: SettingsDep,
     page_size: Annotated[int, Query(ge=0, le=10_000, description="Rows per page (0 = 100)")] = 0,
     page_token: Annotated[str, Query(description="next_page_token of the previous page")] = "",
 ) -> StudyRows:
@@ -91,15 +106,22 @@ def study_rows(
     return StudyRows.model_validate({"rows": rows, "next_page_token": token})
 
 
-@router.post("/{study_id}/rows/{index}:simulate", status_code=202, response_model=SimulationResource,
-             responses=PROBLEMS)
-def simulate_row(study_id: StudyID, index: Annotated[int, Path(ge=0, description="Row number")],
-                 session: SessionDep, settings: SettingsDep, runner: RunnerDep) -> FastJSON:
+@router.post(
+    "/{study_id}/rows/{index}:simulate", status_code=202, response_model=SimulationResource, responses=PROBLEMS
+)
+def simulate_row(
+    study_id: StudyID,
+    index: Annotated[int, Path(ge=0, description="Row number")],
+    session: SessionDep,
+    settings: SettingsDep,
+    runner: RunnerDep,
+) -> FastJSON:
     """Run one row of a study as an ordinary simulation (histories and all); poll its Location."""
     row = stu.get(session=session, study_id=study_id)
     scenario = stu.row_scenario(session=session, row=row, index=index)
-    sim, run = simulations.create_simulation(session=session, settings=settings, scenario=scenario,
-                                             idempotency_key=None)
+    sim, run = simulations.create_simulation(
+        session=session, settings=settings, scenario=scenario, idempotency_key=None
+    )
     session.commit()  # the job row is durable before it is dispatched
     if run is not None:
         runner.submit(simulations.KIND, sim.id, run)
@@ -107,14 +129,18 @@ def simulate_row(study_id: StudyID, index: Annotated[int, Path(ge=0, description
     return operation_response(model, f"/v1/simulations/{sim.id}", 202)
 
 
-@router.get("/{study_id}/rows.csv", response_class=StreamingResponse, responses={
-    200: {"content": {"text/csv": {}}, "description": "index, ok, parameters, metrics"}, **PROBLEMS})
+@router.get(
+    "/{study_id}/rows.csv",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"text/csv": {}}, "description": "index, ok, parameters, metrics"}, **PROBLEMS},
+)
 def study_csv(study_id: StudyID, session: SessionDep, request: Request) -> StreamingResponse:
     """The whole row table as CSV, streamed chunk by chunk."""
     row = stu.get(session=session, study_id=study_id)
     body = csv_stream(request.app.state.sessions, row.id)
-    return StreamingResponse(body, media_type="text/csv",
-                             headers={"Content-Disposition": f'attachment; filename="study-{row.id}.csv"'})
+    return StreamingResponse(
+        body, media_type="text/csv", headers={"Content-Disposition": f'attachment; filename="study-{row.id}.csv"'}
+    )
 
 
 @router.delete("/{study_id}", status_code=204, responses=PROBLEMS)

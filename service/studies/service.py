@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Study use cases: check a request, accept it as a job, read, cancel, run one row as a simulation."""
 
 from __future__ import annotations
@@ -32,9 +33,19 @@ from .table import row_page
 
 def err(pointer: str, detail: str, code: str, **extra: Any) -> InvalidScenario:
     """A 422 naming one field of the request."""
-    return InvalidScenario(detail, errors=[{"source": "body", "pointer": pointer,
-                                            "field": pointer.strip("/").replace("/", "."), "detail": detail,
-                                            "code": code, **extra}])
+    return InvalidScenario(
+        detail,
+        errors=[
+            {
+                "source": "body",
+                "pointer": pointer,
+                "field": pointer.strip("/").replace("/", "."),
+                "detail": detail,
+                "code": code,
+                **extra,
+            }
+        ],
+    )
 
 
 @dataclass(frozen=True)
@@ -59,8 +70,11 @@ def plan_of(req: StudyRequest) -> Plan:
     sc = base_scenario(req)
     table = parameters(sc)
     params = [lookup(sc, p.path, table) for p in req.parameters]
-    metrics = req.metric_names() if req.metrics else tuple(dict.fromkeys(default_metrics(solver_model_of(sc))
-                                                                         + req.metric_names()))
+    metrics = (
+        req.metric_names()
+        if req.metrics
+        else tuple(dict.fromkeys(default_metrics(solver_model_of(sc)) + req.metric_names()))
+    )
     return Plan(sc.model_dump(mode="json"), build_run(sc), params, metrics)
 
 
@@ -83,8 +97,12 @@ def metric_keys(model: Model) -> dict[str, frozenset[str]]:
 
 def default_metrics(model: Model) -> tuple[str, ...]:
     """Largest and smallest displacement, velocity and acceleration of every body."""
-    return tuple(f"{b}.{p}_{q}" for b in model.body_names for q in ("displacement", "velocity", "acceleration")
-                 for p in ("max", "min"))
+    return tuple(
+        f"{b}.{p}_{q}"
+        for b in model.body_names
+        for q in ("displacement", "velocity", "acceleration")
+        for p in ("max", "min")
+    )
 
 
 def _extremes(req: StudyRequest) -> list[tuple[str, list[float]]]:
@@ -111,21 +129,40 @@ def _check_parameters(req: StudyRequest, sc: Scenario, settings: Settings) -> li
     for i, (field, vals) in enumerate(extremes):
         for v in vals:
             where = field if field == "values" or v == vals[0] else "upper"
-            _valid(doc, [params[i]], [v], settings, f"/parameters/{i}/{where}",
-                   f"{params[i].path} = {v:g} is not a valid scenario")
+            _valid(
+                doc,
+                [params[i]],
+                [v],
+                settings,
+                f"/parameters/{i}/{where}",
+                f"{params[i].path} = {v:g} is not a valid scenario",
+            )
     for which, pick in (("lowest", 0), ("highest", -1)):
-        _valid(doc, params, [vals[pick] for _, vals in extremes], settings, "/parameters",
-               f"every parameter at its {which} value is not a valid scenario", "invalid_combination")
+        _valid(
+            doc,
+            params,
+            [vals[pick] for _, vals in extremes],
+            settings,
+            "/parameters",
+            f"every parameter at its {which} value is not a valid scenario",
+            "invalid_combination",
+        )
     return params
 
 
-def _valid(doc: dict[str, Any], params: list[Parameter], values: list[float], settings: Settings, pointer: str,
-           what: str, code: str = "invalid_value") -> None:
+def _valid(
+    doc: dict[str, Any],
+    params: list[Parameter],
+    values: list[float],
+    settings: Settings,
+    pointer: str,
+    what: str,
+    code: str = "invalid_value",
+) -> None:
     """A 422 at ``pointer`` unless the document with these values is a valid scenario within the limits."""
     for p, v in zip(params, values, strict=True):
         if not p.bounds.contains(v):
-            raise err(pointer, f"{what}: {p.path} must lie in [{p.bounds.lower:g}, {p.bounds.upper:g}] {p.unit}",
-                      code)
+            raise err(pointer, f"{what}: {p.path} must lie in [{p.bounds.lower:g}, {p.bounds.upper:g}] {p.unit}", code)
     try:
         check_limits(Scenario.model_validate(set_values(doc, params, values)), settings)
     except (ValidationError, InvalidScenario) as exc:
@@ -145,8 +182,11 @@ def _check_metrics(req: StudyRequest, model: Model) -> None:
     for pointer, m in named:
         group, key = m.split(".", 1)
         if group not in groups:
-            raise err(pointer, f"{m} is not a metric: no body or element {group!r} (groups: {sorted(groups)})",
-                      "unknown_metric")
+            raise err(
+                pointer,
+                f"{m} is not a metric: no body or element {group!r} (groups: {sorted(groups)})",
+                "unknown_metric",
+            )
         if key not in groups[group]:
             raise err(pointer, f"{m} is not a metric; {group} has {sorted(groups[group])}", "unknown_metric")
 
@@ -159,15 +199,17 @@ def check(*, settings: Settings, req: StudyRequest) -> tuple[Plan, int]:
     try:
         check_limits(sc, settings)
     except InvalidScenario as exc:
-        raise err("/base" + (exc.errors or [{}])[0].get("pointer", ""), exc.detail or "over a limit",
-                  "limit") from None
+        raise err("/base" + (exc.errors or [{}])[0].get("pointer", ""), exc.detail or "over a limit", "limit") from None
     _check_parameters(req, sc, settings)
     _check_metrics(req, solver_model_of(sc))
     rows = design_size(req)
     if rows > settings.max_study_scenarios:
         pointer = {"grid": "/parameters", "optimize": "/max_iterations"}.get(req.kind, "/n")
-        raise err(pointer, f"the study has {rows} scenarios, beyond the limit of {settings.max_study_scenarios}",
-                  "too_many_scenarios")
+        raise err(
+            pointer,
+            f"the study has {rows} scenarios, beyond the limit of {settings.max_study_scenarios}",
+            "too_many_scenarios",
+        )
     if req.kind == "sensitivity" and req.n is not None and (req.n & (req.n - 1) or req.n < 16):
         raise err("/n", "Saltelli sampling needs n to be a power of 2, at least 16", "not_power_of_two")
     return plan_of(req), rows
@@ -184,11 +226,24 @@ def create(*, session: Session, settings: Settings, req: StudyRequest) -> Study:
     """Check the request and insert its job row (committed by the caller before dispatch)."""
     plan, rows = check(settings=settings, req=req)
     now = utcnow()
-    study = Study(id=str(uuid.uuid4()), name=req.name, kind=req.kind, state=JobState.queued,
-                  request=req.model_dump(mode="json"), attempts=0, rows_total=rows, rows_done=0, rows_failed=0,
-                  columns={"parameters": [p.path for p in req.parameters], "metrics": list(plan.metrics),
-                           "chunk_rows": chunk_rows(settings, plan)},
-                  created_at=now, updated_at=now)
+    study = Study(
+        id=str(uuid.uuid4()),
+        name=req.name,
+        kind=req.kind,
+        state=JobState.queued,
+        request=req.model_dump(mode="json"),
+        attempts=0,
+        rows_total=rows,
+        rows_done=0,
+        rows_failed=0,
+        columns={
+            "parameters": [p.path for p in req.parameters],
+            "metrics": list(plan.metrics),
+            "chunk_rows": chunk_rows(settings, plan),
+        },
+        created_at=now,
+        updated_at=now,
+    )
     return repo.add_study(session=session, study=study)
 
 
@@ -213,15 +268,32 @@ def to_resource(row: Study) -> dict[str, Any]:
     rate = row.rows_done / elapsed if elapsed and row.rows_done else None
     eta = 0.0 if is_done(row) else (max(row.rows_total - row.rows_done, 0) / rate if rate else None)
     return {
-        "id": row.id, "name": row.name, "state": row.state.value, "done": is_done(row),
-        "created_at": as_utc(row.created_at), "started_at": started, "finished_at": as_utc(row.finished_at),
-        "request": row.request, "columns": row.columns,
-        "progress": {"done": row.rows_done, "total": row.rows_total, "failed": row.rows_failed, "elapsed": elapsed,
-                     "eta": eta, "rate": rate},
+        "id": row.id,
+        "name": row.name,
+        "state": row.state.value,
+        "done": is_done(row),
+        "created_at": as_utc(row.created_at),
+        "started_at": started,
+        "finished_at": as_utc(row.finished_at),
+        "request": row.request,
+        "columns": row.columns,
+        "progress": {
+            "done": row.rows_done,
+            "total": row.rows_total,
+            "failed": row.rows_failed,
+            "elapsed": elapsed,
+            "eta": eta,
+            "rate": rate,
+        },
         "error": row.error if row.state == JobState.failed else None,
-        "summary": row.summary, "result": row.result,
-        "links": {"self": f"/v1/studies/{row.id}", "rows": f"/v1/studies/{row.id}/rows",
-                  "csv": f"/v1/studies/{row.id}/rows.csv", "cancel": f"/v1/studies/{row.id}:cancel"},
+        "summary": row.summary,
+        "result": row.result,
+        "links": {
+            "self": f"/v1/studies/{row.id}",
+            "rows": f"/v1/studies/{row.id}/rows",
+            "csv": f"/v1/studies/{row.id}/rows.csv",
+            "cancel": f"/v1/studies/{row.id}:cancel",
+        },
     }
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A study's summary: per-metric statistics over its successful rows and its best rows, within a memory budget."""
 
 from __future__ import annotations
@@ -23,8 +24,11 @@ def rank_key(req: StudyRequest, metrics: list[str]) -> tuple[int, float, bool] |
     if req.rank_by is not None:
         return metrics.index(req.rank_by), 1.0 if req.rank_order == "min" else -1.0, False
     if req.objective is not None:
-        return (metrics.index(req.objective.metric), 1.0 if req.objective.sense == "min" else -1.0,
-                req.objective.absolute)
+        return (
+            metrics.index(req.objective.metric),
+            1.0 if req.objective.sense == "min" else -1.0,
+            req.objective.absolute,
+        )
     if not metrics:
         return None
     return 0, 1.0 if req.rank_order == "min" else -1.0, False
@@ -52,12 +56,24 @@ def _statistics(col: np.ndarray) -> dict[str, Any]:
     if col.size == 0:
         return {"count": 0}
     q = np.quantile(col, QUANTILES)
-    return {"count": int(col.size), "min": float(col.min()), "max": float(col.max()), "mean": float(col.mean()),
-            "std": float(col.std())} | {f"q{round(p * 100):02d}": float(v) for p, v in zip(QUANTILES, q, strict=True)}
+    return {
+        "count": int(col.size),
+        "min": float(col.min()),
+        "max": float(col.max()),
+        "mean": float(col.mean()),
+        "std": float(col.std()),
+    } | {f"q{round(p * 100):02d}": float(v) for p, v in zip(QUANTILES, q, strict=True)}
 
 
-def _scores(*, session: Session, row: Study, req: StudyRequest, metrics: list[str], ok: np.ndarray,
-            kept: tuple[list[int], np.ndarray] | None) -> np.ndarray | None:
+def _scores(
+    *,
+    session: Session,
+    row: Study,
+    req: StudyRequest,
+    metrics: list[str],
+    ok: np.ndarray,
+    kept: tuple[list[int], np.ndarray] | None,
+) -> np.ndarray | None:
     """A score per row, smaller is better, inf for failed rows; None when nothing ranks the rows."""
     key = rank_key(req, metrics)
     if key is None or not ok.any():
@@ -82,8 +98,13 @@ def _best(*, session: Session, row: Study, score: np.ndarray, count: int) -> lis
     assert row.columns is not None
     params, metrics = row.columns["parameters"], row.columns["metrics"]
     k = min(count, int(np.isfinite(score).sum()))
-    top = (np.argpartition(score, k - 1)[:k] if 0 < k < score.size else np.arange(score.size) if k
-           else np.zeros(0, dtype=int))
+    top = (
+        np.argpartition(score, k - 1)[:k]
+        if 0 < k < score.size
+        else np.arange(score.size)
+        if k
+        else np.zeros(0, dtype=int)
+    )
     top = top[np.argsort(score[top], kind="stable")]
     # positions in the stored rows are design indices only without gaps (a cancelled study may have some)
     bounds = repo.chunk_bounds(session=session, study_id=row.id)
@@ -120,8 +141,12 @@ def summarise(*, session: Session, row: Study, req: StudyRequest) -> dict[str, A
             stats[metrics[c]] = _statistics(good[:, j])
         del good, Y  # a group at a time within the summary budget
     score = _scores(session=session, row=row, req=req, metrics=metrics, ok=ok, kept=kept)
-    best = [] if score is None else _best(session=session, row=row, score=score,
-                                          count=max(BEST_ROWS, req.keep_histories))
-    rank = "optimizer score (feasible first)" if req.kind == "optimize" and req.rank_by is None else (
-        metrics[key[0]] if (key := rank_key(req, metrics)) else None)
+    best = (
+        [] if score is None else _best(session=session, row=row, score=score, count=max(BEST_ROWS, req.keep_histories))
+    )
+    rank = (
+        "optimizer score (feasible first)"
+        if req.kind == "optimize" and req.rank_by is None
+        else (metrics[key[0]] if (key := rank_key(req, metrics)) else None)
+    )
     return {"rows": int(n_rows), "ok": int(ok.sum()), "metrics": stats, "best": best, "rank_by": rank}

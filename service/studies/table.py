@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """A study's stored row table: the chunk codec, pages of rows, the CSV stream, page tokens."""
 
 from __future__ import annotations
@@ -26,11 +27,12 @@ def pack_rows(X: np.ndarray, Y: np.ndarray, ok: np.ndarray) -> bytes:
 def unpack_rows(data: bytes, n_rows: int, P: int, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse of :func:`pack_rows`: X (n, P), Y (n, M), ok (n,)."""
     cols = unpack(data, P + M + 1, n_rows)
-    return cols[:P].T, cols[P:P + M].T, cols[P + M] > 0.5
+    return cols[:P].T, cols[P : P + M].T, cols[P + M] > 0.5
 
 
-def iter_rows(*, session: Session, row: Study, first: int = 0,
-              last: int | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+def iter_rows(
+    *, session: Session, row: Study, first: int = 0, last: int | None = None
+) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
     """(first row index, X, Y, ok) of each stored chunk overlapping [first, last), one chunk in memory at a time."""
     assert row.columns is not None
     P, M = len(row.columns["parameters"]), len(row.columns["metrics"])
@@ -60,11 +62,16 @@ def row_page(*, session: Session, row: Study, offset: int, size: int) -> tuple[l
     return out, nxt if nxt < end else None
 
 
-def row_dict(index: int, params: list[str], metrics: list[str], x: np.ndarray, y: np.ndarray,
-             ok: bool) -> dict[str, Any]:
+def row_dict(
+    index: int, params: list[str], metrics: list[str], x: np.ndarray, y: np.ndarray, ok: bool
+) -> dict[str, Any]:
     """One row as the API shows it (metrics null where the solve failed)."""
-    return {"index": index, "ok": ok, "parameters": dict(zip(params, map(float, x), strict=True)),
-            "metrics": {m: (float(v) if ok and math.isfinite(v) else None) for m, v in zip(metrics, y, strict=True)}}
+    return {
+        "index": index,
+        "ok": ok,
+        "parameters": dict(zip(params, map(float, x), strict=True)),
+        "metrics": {m: (float(v) if ok and math.isfinite(v) else None) for m, v in zip(metrics, y, strict=True)},
+    }
 
 
 def csv_lines(*, session: Session, row: Study) -> Iterator[str]:

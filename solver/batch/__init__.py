@@ -92,7 +92,7 @@ def _as_2d(name: str, value: ArrayLike | None, default: Array, S: int | None) ->
 
 
 # the public API: one keyword-only argument per varied quantity
-def batch_peaks(
+def batch_peaks(  # noqa: C901, PLR0913 (see above)
     model: LinearModel,
     *,
     masses: ArrayLike | None = None,

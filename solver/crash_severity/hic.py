@@ -135,7 +135,9 @@ def _validated_hic(t: ArrayLike, a_g: ArrayLike, window: float) -> tuple[Array, 
     return tt, np.abs(aa), w * (1 + _WINDOW_RTOL)
 
 
-def hic(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC:
+# the exact search in one pass over the candidate windows: its cases (fast path, uniform grid, refinement) read
+# best in order
+def hic(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC:  # noqa: C901, PLR0912, PLR0915 (see above)
     """Head injury criterion, the exact maximum over all windows of the piecewise-linear interpolant.
 
     ``HIC = max (t2 - t1) (1/(t2 - t1) int_t1^t2 a dt)^2.5`` over ``t1 < t2``, ``t2 - t1 <= window``,

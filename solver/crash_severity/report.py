@@ -136,7 +136,7 @@ def _uniform_dt(t: Array) -> float:
 
 
 # the public API: one keyword-only argument per filter class and option
-def severity(
+def severity(  # noqa: PLR0913 (see above)
     t: ArrayLike,
     a: ArrayLike,
     *,

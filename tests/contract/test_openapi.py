@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Seeded schemathesis run over the whole OpenAPI schema against a live server: no 5xx, no schema breaks."""
 
 from __future__ import annotations
@@ -33,10 +34,12 @@ def live_url(tmp_path_factory):
 
 
 @schema.parametrize()
-@settings(max_examples=25, derandomize=True, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
-                                 HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25,
+    derandomize=True,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.function_scoped_fixture],
+)
 def test_no_server_errors_and_responses_match_the_schema(case, live_url):
     response = case.call(base_url=live_url, timeout=30)
-    case.validate_response(response, checks=(not_a_server_error, response_schema_conformance,
-                                             content_type_conformance))
+    case.validate_response(response, checks=(not_a_server_error, response_schema_conformance, content_type_conformance))

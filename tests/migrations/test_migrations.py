@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Migrations: empty -> head, head -> base, no drift between models and migrations (SQLite and Postgres)."""
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ def url(tmp_path):
     pg = os.environ.get("CRASHLPM_TEST_DATABASE_URL")
     if pg:
         from service.kit.settings import Settings
+
         return Settings(database_url=pg).database_url
     return f"sqlite:///{tmp_path}/migrations.db"
 
@@ -33,9 +35,17 @@ def tables(url):
 def test_upgrade_downgrade_roundtrip_and_no_drift(url):
     cfg = alembic_config(url)
     command.upgrade(cfg, "head")
-    assert {"simulations", "simulation_metrics", "time_histories", "pulses", "pulse_channels", "calibrations",
-            "studies", "study_chunks",
-            "alembic_version"} <= tables(url)
+    assert {
+        "simulations",
+        "simulation_metrics",
+        "time_histories",
+        "pulses",
+        "pulse_channels",
+        "calibrations",
+        "studies",
+        "study_chunks",
+        "alembic_version",
+    } <= tables(url)
     command.check(cfg)  # raises if the models and the migrations disagree
     command.downgrade(cfg, "base")
     assert tables(url) - {"alembic_version"} == set()

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Pools whose tasks misbehave on demand, and a clock the tests move, for fault tests (imported by workers)."""
 
 from __future__ import annotations
@@ -30,8 +31,12 @@ class DelayingPool(ProcessPoolExecutor):
     """Runs each simulation after a delay chosen by its name (``slow``, ``medium``, ``stuck``)."""
 
     def __init__(self, workers: int, database_url: str) -> None:
-        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"),
-                         initializer=init_worker, initargs=(database_url,))
+        super().__init__(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("forkserver"),
+            initializer=init_worker,
+            initargs=(database_url,),
+        )
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         return super().submit(delayed, fn, *args, **kwargs)
@@ -47,8 +52,7 @@ class DeadPool(ProcessPoolExecutor):
     """A pool whose workers die while starting."""
 
     def __init__(self, workers: int, database_url: str) -> None:
-        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"),
-                         initializer=_die)
+        super().__init__(max_workers=workers, mp_context=multiprocessing.get_context("forkserver"), initializer=_die)
 
 
 class ManualClock:

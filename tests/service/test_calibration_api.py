@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Calibration through the API: camry-2018-sdof fitted to NHTSA test 10146, progress, bad requests."""
 
 from __future__ import annotations
@@ -25,9 +26,15 @@ def wait_calibration(client, cal_id, timeout=120.0):
 
 
 def request(pulse_id, **over):
-    body = {"name": "camry to 10146", "pulse_id": pulse_id, "channels": ["093", "094"], "preset": "camry-2018-sdof",
-            "target": "crush", "window": {"start": 0.0, "end": 0.1},
-            "parameters": [{"path": STIFFNESS, "lower": 1e5, "upper": 5e6, "initial": 3e5}]}
+    body = {
+        "name": "camry to 10146",
+        "pulse_id": pulse_id,
+        "channels": ["093", "094"],
+        "preset": "camry-2018-sdof",
+        "target": "crush",
+        "window": {"start": 0.0, "end": 0.1},
+        "parameters": [{"path": STIFFNESS, "lower": 1e5, "upper": 5e6, "initial": 3e5}],
+    }
     return body | over
 
 
@@ -69,9 +76,15 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
 
 def test_acceleration_target_with_two_parameters(client, nhtsa):  # noqa: F811
     pid = upload_ev5(client, nhtsa).json()["id"]
-    body = request(pid, target="acceleration", window={"start": 0.0, "end": 0.12}, parameters=[
-        {"path": STIFFNESS, "lower": 1e5, "upper": 5e6},
-        {"path": "model.elements.front_structure.unloading_stiffness", "lower": 1e6, "upper": 1e8}])
+    body = request(
+        pid,
+        target="acceleration",
+        window={"start": 0.0, "end": 0.12},
+        parameters=[
+            {"path": STIFFNESS, "lower": 1e5, "upper": 5e6},
+            {"path": "model.elements.front_structure.unloading_stiffness", "lower": 1e6, "upper": 1e8},
+        ],
+    )
     done = wait_calibration(client, client.post("/v1/calibrations", json=body).json()["id"])
     assert done["state"] == "succeeded", done
     res = done["result"]
@@ -81,10 +94,11 @@ def test_acceleration_target_with_two_parameters(client, nhtsa):  # noqa: F811
 
 
 BAD = [
-    ({"parameters": [{"path": "model.elements.front_structure.stifness", "lower": 1, "upper": 2}]},
-     "/parameters/0/path"),
-    ({"parameters": [{"path": "model.elements.front_structure.name", "lower": 1, "upper": 2}]},
-     "/parameters/0/path"),
+    (
+        {"parameters": [{"path": "model.elements.front_structure.stifness", "lower": 1, "upper": 2}]},
+        "/parameters/0/path",
+    ),
+    ({"parameters": [{"path": "model.elements.front_structure.name", "lower": 1, "upper": 2}]}, "/parameters/0/path"),
     ({"parameters": [{"path": STIFFNESS, "lower": 2e6, "upper": 1e6}]}, "/parameters/0/upper"),
     ({"parameters": [{"path": STIFFNESS, "lower": 1e5, "upper": 1e6, "initial": 5e6}]}, "/parameters/0/initial"),
     ({"parameters": [{"path": STIFFNESS, "lower": -1e6, "upper": 1e6}]}, "/parameters/0/lower"),
@@ -117,8 +131,9 @@ def test_an_accepted_calibration_is_recovered_after_a_crash(make_client, nhtsa):
         state = c.app.state
         # the row is committed but the process dies before dispatching it
         with session_scope(state.sessions) as s:
-            cid = calibration.create(session=s, settings=state.settings,
-                                     req=CalibrationRequest.model_validate(request(pid))).id
+            cid = calibration.create(
+                session=s, settings=state.settings, req=CalibrationRequest.model_validate(request(pid))
+            ).id
         assert c.get(f"/v1/calibrations/{cid}").json()["state"] == "queued"
     with make_client() as c:
         done = wait_calibration(c, cid)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """docker-compose.yml (no Docker engine here): services, images, ports, environment and dependencies."""
 
 from __future__ import annotations
@@ -24,8 +25,11 @@ def test_compose_services_and_dependencies():
     assert "pg_isready" in " ".join(db["healthcheck"]["test"])
     assert db["environment"]["POSTGRES_DB"] and db["environment"]["POSTGRES_USER"]
     migrate, api = svc["migrate"], svc["api"]
-    assert "alembic upgrade head" in " ".join(migrate["command"]) if isinstance(migrate["command"], list) else \
-        "alembic upgrade head" in migrate["command"]
+    assert (
+        "alembic upgrade head" in " ".join(migrate["command"])
+        if isinstance(migrate["command"], list)
+        else "alembic upgrade head" in migrate["command"]
+    )
     assert migrate["depends_on"]["db"]["condition"] == "service_healthy"
     assert api["depends_on"]["db"]["condition"] == "service_healthy"
     assert api["depends_on"]["migrate"]["condition"] == "service_completed_successfully"

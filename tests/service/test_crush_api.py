@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Rigid-barrier impacts, crush elements and free topologies end to end through the API."""
 
 from __future__ import annotations
@@ -17,18 +18,51 @@ from .test_api import assert_problem, post
 KAMAL = {
     "name": "kamal-style body, engine, occupant",
     "model": {
-        "bodies": [{"name": "body", "mass": 1200.0}, {"name": "engine", "mass": 200.0},
-                   {"name": "occupant", "mass": 80.0}],
+        "bodies": [
+            {"name": "body", "mass": 1200.0},
+            {"name": "engine", "mass": 200.0},
+            {"name": "occupant", "mass": 80.0},
+        ],
         "elements": [
-            {"law": "elastic_plastic", "name": "front_structure", "front": "barrier", "rear": "body",
-             "stiffness": 1.2e6, "yield_force": 2.5e5, "hardening_stiffness": 1e5, "unloading_stiffness": 2e7,
-             "damping": 1e3},
-            {"law": "contact", "name": "engine_barrier", "front": "barrier", "rear": "engine", "stiffness": 5e6,
-             "damping": 2e3, "gap": 0.25},
-            {"law": "linear", "name": "engine_mount", "front": "engine", "rear": "body", "stiffness": 3e5,
-             "damping": 3e3},
-            {"law": "contact", "name": "restraint", "front": "body", "rear": "occupant", "stiffness": 1e5,
-             "damping": 1e3, "gap": 0.05}]},
+            {
+                "law": "elastic_plastic",
+                "name": "front_structure",
+                "front": "barrier",
+                "rear": "body",
+                "stiffness": 1.2e6,
+                "yield_force": 2.5e5,
+                "hardening_stiffness": 1e5,
+                "unloading_stiffness": 2e7,
+                "damping": 1e3,
+            },
+            {
+                "law": "contact",
+                "name": "engine_barrier",
+                "front": "barrier",
+                "rear": "engine",
+                "stiffness": 5e6,
+                "damping": 2e3,
+                "gap": 0.25,
+            },
+            {
+                "law": "linear",
+                "name": "engine_mount",
+                "front": "engine",
+                "rear": "body",
+                "stiffness": 3e5,
+                "damping": 3e3,
+            },
+            {
+                "law": "contact",
+                "name": "restraint",
+                "front": "body",
+                "rear": "occupant",
+                "stiffness": 1e5,
+                "damping": 1e3,
+                "gap": 0.05,
+            },
+        ],
+    },
     "impact": {"kind": "rigid_barrier", "speed": 15.6, "reference_body": "body"},
     "simulation": {"end_time": 0.2, "output_interval": 0.0005},
 }
@@ -63,8 +97,10 @@ def test_barrier_preset_end_to_end(client):
     res = simulate(solver_model(Scenario.model_validate(preset)), 0.15, 1e-4)
     assert_close_to_scale(im["dynamic_crush"], res.impact.dynamic_crush, rel=SAME, what="dynamic crush")
     # time series: kinematics, element states and the plastic energy, JSON and CSV
-    ts = client.get(f"/v1/simulations/{done['id']}/timeseries",
-                    params={"channels": "chassis.displacement,beam_box_left.state,energy.plastic"}).json()
+    ts = client.get(
+        f"/v1/simulations/{done['id']}/timeseries",
+        params={"channels": "chassis.displacement,beam_box_left.state,energy.plastic"},
+    ).json()
     assert len(ts["time"]) == 1501
     states = set(ts["channels"]["beam_box_left.state"])
     assert {1.0, 2.0} <= states  # elastic then plastic
@@ -100,17 +136,26 @@ def test_free_topology_with_crush_and_contacts_matches_the_adaptive_integrator(c
 
 
 def test_free_linear_topology_under_a_force_pulse(client):
-    body = {"model": {"bodies": [{"name": "a", "mass": 10.0}, {"name": "b", "mass": 5.0}],
-                      "elements": [{"law": "linear", "name": "ab", "front": "a", "rear": "b", "stiffness": 1e4},
-                                   {"law": "linear", "name": "bg", "front": "b", "rear": "ground", "stiffness": 2e4,
-                                    "damping": 50.0}]},
-            "impact": {"pulse": "rectangular", "peak_force": 100.0, "duration": 0.05, "body": "b"},
-            "simulation": {"end_time": 1.0, "output_interval": 0.001}}
+    body = {
+        "model": {
+            "bodies": [{"name": "a", "mass": 10.0}, {"name": "b", "mass": 5.0}],
+            "elements": [
+                {"law": "linear", "name": "ab", "front": "a", "rear": "b", "stiffness": 1e4},
+                {"law": "linear", "name": "bg", "front": "b", "rear": "ground", "stiffness": 2e4, "damping": 50.0},
+            ],
+        },
+        "impact": {"pulse": "rectangular", "peak_force": 100.0, "duration": 0.05, "body": "b"},
+        "simulation": {"end_time": 1.0, "output_interval": 0.001},
+    }
     done = run(client, body)
     # static limit under a long pulse would be F/k; here check against the solver directly
     res = simulate(solver_model(Scenario.model_validate(body)), 1.0, 0.001)
-    assert_close_to_scale(done["metrics"]["b"]["max_displacement"], res.peaks.max["b.displacement"].value, rel=SAME,
-                          what="max b.displacement")
+    assert_close_to_scale(
+        done["metrics"]["b"]["max_displacement"],
+        res.peaks.max["b.displacement"].value,
+        rel=SAME,
+        what="max b.displacement",
+    )
     assert "impact" not in done["metrics"]
     assert client.post("/v1/analysis/modal", json=body).status_code == 200
 
@@ -118,41 +163,152 @@ def test_free_linear_topology_under_a_force_pulse(client):
 BAD = [
     ({"model": {"bodies": [{"name": "a", "mass": 1}, {"name": "a", "mass": 2}]}}, "/model/bodies/1/name"),
     ({"model": {"bodies": [{"name": "ground", "mass": 1}]}}, "/model/bodies/0/name"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "nowhere", "stiffness": 1}]}}, "/model/elements/0/rear"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "a", "stiffness": 1}]}}, "/model/elements/0/rear"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "barrier", "stiffness": 1}]}}, "/model/elements/0/rear"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "ground", "rear": "a", "stiffness": 1}]}}, "/model/elements/0/front"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}, {"name": "b", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1},
-        {"law": "linear", "name": "s", "front": "b", "rear": "ground", "stiffness": 1}]}}, "/model/elements/1/name"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}, {"name": "b", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1}]}}, "/model/bodies/1/name"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "elastic_plastic", "name": "c", "front": "barrier", "rear": "a", "stiffness": 1e6,
-         "unloading_stiffness": 1e5}]}, "impact": {"kind": "rigid_barrier", "speed": 10}}, "/model/elements/0"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "elastic_plastic", "name": "c", "front": "barrier", "rear": "a", "curve": [[0.1, 1], [0.2, 2]],
-         "unloading_stiffness": "rigid"}]}}, "/model/elements/0"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1}]},
-      "impact": {"kind": "rigid_barrier", "speed": 10}}, "/impact/kind"),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "a", "rear": "nowhere", "stiffness": 1}],
+            }
+        },
+        "/model/elements/0/rear",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "a", "rear": "a", "stiffness": 1}],
+            }
+        },
+        "/model/elements/0/rear",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "a", "rear": "barrier", "stiffness": 1}],
+            }
+        },
+        "/model/elements/0/rear",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "ground", "rear": "a", "stiffness": 1}],
+            }
+        },
+        "/model/elements/0/front",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}, {"name": "b", "mass": 1}],
+                "elements": [
+                    {"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1},
+                    {"law": "linear", "name": "s", "front": "b", "rear": "ground", "stiffness": 1},
+                ],
+            }
+        },
+        "/model/elements/1/name",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}, {"name": "b", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1}],
+            }
+        },
+        "/model/bodies/1/name",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [
+                    {
+                        "law": "elastic_plastic",
+                        "name": "c",
+                        "front": "barrier",
+                        "rear": "a",
+                        "stiffness": 1e6,
+                        "unloading_stiffness": 1e5,
+                    }
+                ],
+            },
+            "impact": {"kind": "rigid_barrier", "speed": 10},
+        },
+        "/model/elements/0",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [
+                    {
+                        "law": "elastic_plastic",
+                        "name": "c",
+                        "front": "barrier",
+                        "rear": "a",
+                        "curve": [[0.1, 1], [0.2, 2]],
+                        "unloading_stiffness": "rigid",
+                    }
+                ],
+            }
+        },
+        "/model/elements/0",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "linear", "name": "s", "front": "a", "rear": "ground", "stiffness": 1}],
+            },
+            "impact": {"kind": "rigid_barrier", "speed": 10},
+        },
+        "/impact/kind",
+    ),
     ({"impact": {"kind": "rigid_barrier"}}, "/impact"),
     ({"impact": {"kind": "rigid_barrier", "speed": 10, "peak_force": 5}}, "/impact"),
     ({"impact": {"speed": 10}}, "/impact"),
     ({"model": {"bodies": [{"name": "a", "mass": 1}]}, "impact": {"body": "b"}}, "/impact/body"),
     ({"model": {"bodies": [{"name": "a", "mass": 1}]}, "vehicle": {}}, ""),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "plastic", "name": "s", "front": "a", "rear": "ground"}]}}, "/model/elements/0"),
-    ({"model": {"bodies": [{"name": "car", "mass": 1}, {"name": "world", "mass": 1}], "elements": [
-        {"law": "contact", "name": "w", "front": "barrier", "rear": "car", "stiffness": 1e5}]}},
-     "/model/bodies/1/name"),
-    ({"model": {"bodies": [{"name": "a", "mass": 1}], "elements": [
-        {"law": "elastic_plastic", "name": "c", "front": "barrier", "rear": "a", "curve": [[0, 0], [0.1, 1e4]],
-         "hardening_stiffness": 5e5, "unloading_stiffness": 1e6}]}}, "/model/elements/0"),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [{"law": "plastic", "name": "s", "front": "a", "rear": "ground"}],
+            }
+        },
+        "/model/elements/0",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "car", "mass": 1}, {"name": "world", "mass": 1}],
+                "elements": [{"law": "contact", "name": "w", "front": "barrier", "rear": "car", "stiffness": 1e5}],
+            }
+        },
+        "/model/bodies/1/name",
+    ),
+    (
+        {
+            "model": {
+                "bodies": [{"name": "a", "mass": 1}],
+                "elements": [
+                    {
+                        "law": "elastic_plastic",
+                        "name": "c",
+                        "front": "barrier",
+                        "rear": "a",
+                        "curve": [[0, 0], [0.1, 1e4]],
+                        "hardening_stiffness": 5e5,
+                        "unloading_stiffness": 1e6,
+                    }
+                ],
+            }
+        },
+        "/model/elements/0",
+    ),
 ]
 
 
@@ -179,13 +335,16 @@ def test_modal_analysis_of_a_crush_model_is_a_422(client):
 
 def test_empty_idempotency_key_is_no_key(client):
     for _ in range(2):
-        resp = client.post("/v1/simulations", json={"simulation": {"end_time": 0.01}},
-                           headers={"Idempotency-Key": ""})
+        resp = client.post("/v1/simulations", json={"simulation": {"end_time": 0.01}}, headers={"Idempotency-Key": ""})
         assert resp.status_code == 202, resp.text
 
 
 def test_stored_crush_metrics_are_finite_numbers(client):
     done = run(client, KAMAL)
-    flat = [v for group in ("body", "engine", "occupant", "impact", "energy") for v in
-            done["metrics"][group].values() if isinstance(v, float)]
+    flat = [
+        v
+        for group in ("body", "engine", "occupant", "impact", "energy")
+        for v in done["metrics"][group].values()
+        if isinstance(v, float)
+    ]
     assert flat and all(math.isfinite(v) for v in flat)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Faults: killed workers, stuck jobs, a killed service with queued jobs, and 200 concurrent POSTs."""
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def running_attempt(engine, sim_id, attempt):
         with engine.connect() as conn:
             row = conn.execute(text("SELECT state, attempts FROM simulations WHERE id = :i"), {"i": sim_id}).first()
         return row is not None and tuple(row) == ("running", attempt)
+
     return poll(check)
 
 
@@ -100,9 +102,13 @@ def test_service_killed_with_queued_jobs_loses_nothing(database_url, clean_db, e
     srv = _server(database_url, CRASHLPM_WORKERS="1", CRASHLPM_REUSE_RESULTS="false")
     try:
         with httpx.Client(base_url=srv.url, timeout=30) as c:
-            ids = [c.post("/v1/simulations", json={"name": f"job-{i}", "simulation": {"end_time": 19.0,
-                                                                                       "output_interval": 1e-4}}
-                          ).json()["id"] for i in range(12)]
+            ids = [
+                c.post(
+                    "/v1/simulations",
+                    json={"name": f"job-{i}", "simulation": {"end_time": 19.0, "output_interval": 1e-4}},
+                ).json()["id"]
+                for i in range(12)
+            ]
         _kill_group(srv)  # the whole process group, workers included: a crash, not a shutdown
         with engine.connect() as conn:
             states = dict(conn.execute(text("SELECT id, state FROM simulations")).all())
@@ -120,8 +126,10 @@ def test_service_killed_with_queued_jobs_loses_nothing(database_url, clean_db, e
 def test_200_concurrent_posts_are_all_stored(database_url, clean_db, engine):
     srv = _server(database_url, CRASHLPM_WORKERS="2")
     try:
-        with httpx.Client(base_url=srv.url, timeout=60,
-                          limits=httpx.Limits(max_connections=64, max_keepalive_connections=64)) as c:
+        with httpx.Client(
+            base_url=srv.url, timeout=60, limits=httpx.Limits(max_connections=64, max_keepalive_connections=64)
+        ) as c:
+
             def one(i: int) -> int:
                 r = c.post("/v1/simulations", json={"name": f"c{i}", "impact": {"peak_force": 1000.0 + i}})
                 return r.status_code
@@ -150,9 +158,12 @@ def test_200_concurrent_posts_are_all_stored(database_url, clean_db, engine):
 def test_graceful_stop_keeps_queued_jobs_for_the_next_start(database_url, clean_db, signal_name):
     srv = _server(database_url, CRASHLPM_WORKERS="1", CRASHLPM_REUSE_RESULTS="false")
     with httpx.Client(base_url=srv.url, timeout=30) as c:
-        ids = [c.post("/v1/simulations", json={"name": f"g{i}", "simulation": {"end_time": 19.0,
-                                                                                "output_interval": 1e-4}}
-                      ).json()["id"] for i in range(6)]
+        ids = [
+            c.post(
+                "/v1/simulations", json={"name": f"g{i}", "simulation": {"end_time": 19.0, "output_interval": 1e-4}}
+            ).json()["id"]
+            for i in range(6)
+        ]
     assert srv.proc is not None
     os.kill(srv.proc.pid, getattr(signal, signal_name))
     srv.proc.wait(30)
@@ -171,8 +182,7 @@ def test_a_timeout_kill_does_not_charge_the_jobs_beside_it(make_client, engine):
         stuck = client.post("/v1/simulations", json={"name": "stuck"}).json()["id"]
         assert in_flight(client, 1)
         clock.advance(1.0)
-        bystander = client.post("/v1/simulations", json={"name": "medium",
-                                                         "impact": {"peak_force": 5e4}}).json()["id"]
+        bystander = client.post("/v1/simulations", json={"name": "medium", "impact": {"peak_force": 5e4}}).json()["id"]
         assert in_flight(client, 2)
         clock.advance(1.5)  # past the stuck job's limit, not the bystander's: the kill takes both
         assert wait_done(client, stuck, timeout=20)["error"]["type"].endswith("job-timeout")

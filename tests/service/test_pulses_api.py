@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Pulses end to end: JSON, CSV and EV5 uploads, bad uploads, severity of pulses and simulations."""
 
 from __future__ import annotations
@@ -47,8 +48,17 @@ def count(client):
 
 def test_json_upload_roundtrip_and_delete(client):
     t, a, _ = square()
-    resp = client.post("/v1/pulses", json={"name": "sq", "time": t.tolist(), "acceleration": a.tolist(), "unit": "g",
-                                           "impact_speed": 15.6, "test_mass": 1500})
+    resp = client.post(
+        "/v1/pulses",
+        json={
+            "name": "sq",
+            "time": t.tolist(),
+            "acceleration": a.tolist(),
+            "unit": "g",
+            "impact_speed": 15.6,
+            "test_mass": 1500,
+        },
+    )
     assert resp.status_code == 201, resp.text
     body = resp.json()
     assert resp.headers["location"] == f"/v1/pulses/{body['id']}"
@@ -70,12 +80,18 @@ def test_csv_upload_metrics_match_the_closed_form(client):
     a_g, T, dt = 20.0, 0.08, 1e-4
     t, a, v0 = square(a_g, T, dt)
     text = "time [s],acceleration [g]\n" + "\n".join(f"{float(x)!r},{float(y)!r}" for x, y in zip(t, a, strict=True))
-    resp = client.post("/v1/pulses", content=text, headers={"content-type": "text/csv"},
-                       params={"name": "sq", "unit": "g", "impact_speed": v0})
+    resp = client.post(
+        "/v1/pulses",
+        content=text,
+        headers={"content-type": "text/csv"},
+        params={"name": "sq", "unit": "g", "impact_speed": v0},
+    )
     assert resp.status_code == 201, resp.text
     pid = resp.json()["id"]
-    m = client.get(f"/v1/pulses/{pid}/metrics", params={"cfc": "none", "integration_cfc": "none",
-                                                        "clip_cfc": "none", "hic_cfc": "none"}).json()
+    m = client.get(
+        f"/v1/pulses/{pid}/metrics",
+        params={"cfc": "none", "integration_cfc": "none", "clip_cfc": "none", "hic_cfc": "none"},
+    ).json()
     assert m["impact_speed"] == v0 and m["settings"]["cfc"] is None
     c = m["channels"]["acceleration"]
     A = a_g * G0
@@ -146,8 +162,9 @@ def test_bad_json_uploads_name_the_field_and_store_nothing(client, body, pointer
 
 def test_nan_in_json_is_rejected(client):
     raw = '{"time": [0, 0.001], "acceleration": [0, NaN], "unit": "g", "impact_speed": 1}'
-    assert_problem(client.post("/v1/pulses", content=raw, headers={"content-type": "application/json"}), 422,
-                   "/acceleration/1")
+    assert_problem(
+        client.post("/v1/pulses", content=raw, headers={"content-type": "application/json"}), 422, "/acceleration/1"
+    )
     assert count(client) == 0
 
 
@@ -177,29 +194,61 @@ def test_bad_ev5_uploads_name_the_defect_and_store_nothing(client, nhtsa):
         return client.post("/v1/pulses", files=files)
 
     assert_problem(send([("channels", ("v10146.093", good, "text/plain"))]), 422, "/header")
-    assert_problem(send([("header", ("x.EV5", b"just some text\n", "text/plain")),
-                         ("channels", ("v10146.093", good, "text/plain"))]), 422, "/header")
+    assert_problem(
+        send(
+            [("header", ("x.EV5", b"just some text\n", "text/plain")), ("channels", ("v10146.093", good, "text/plain"))]
+        ),
+        422,
+        "/header",
+    )
     assert_problem(send([("header", ("v10146.EV5", header, "text/plain"))]), 422, "/channels")
-    assert_problem(send([("header", ("v10146.EV5", header, "text/plain")),
-                         ("channels", ("v10146.999", good, "text/plain"))]), 422, "/channels/0")
+    assert_problem(
+        send([("header", ("v10146.EV5", header, "text/plain")), ("channels", ("v10146.999", good, "text/plain"))]),
+        422,
+        "/channels/0",
+    )
     three = b"\n".join(line + b"\t1" for line in good.splitlines())
-    assert_problem(send([("header", ("v10146.EV5", header, "text/plain")),
-                         ("channels", ("v10146.093", good, "text/plain")),
-                         ("channels", ("v10146.094", three, "text/plain"))]), 422, "/channels/1/line/1")
+    assert_problem(
+        send(
+            [
+                ("header", ("v10146.EV5", header, "text/plain")),
+                ("channels", ("v10146.093", good, "text/plain")),
+                ("channels", ("v10146.094", three, "text/plain")),
+            ]
+        ),
+        422,
+        "/channels/1/line/1",
+    )
     shifted = b"\n".join(b"%.6f\t0.0" % (-0.04 + i * 1e-4) for i in range(3500))
-    assert_problem(send([("header", ("v10146.EV5", header, "text/plain")),
-                         ("channels", ("v10146.093", shifted, "text/plain"))]), 422, "/channels/0")
+    assert_problem(
+        send([("header", ("v10146.EV5", header, "text/plain")), ("channels", ("v10146.093", shifted, "text/plain"))]),
+        422,
+        "/channels/0",
+    )
     reversed_time = b"\n".join(reversed(good.splitlines()))
-    assert_problem(send([("header", ("v10146.EV5", header, "text/plain")),
-                         ("channels", ("v10146.093", reversed_time, "text/plain"))]), 422, "/channels/0/1")
+    assert_problem(
+        send(
+            [
+                ("header", ("v10146.EV5", header, "text/plain")),
+                ("channels", ("v10146.093", reversed_time, "text/plain")),
+            ]
+        ),
+        422,
+        "/channels/0/1",
+    )
     assert count(client) == 0
 
 
 def test_limits_too_many_samples_and_too_large_a_body(make_client, nhtsa):
     with make_client(max_pulse_samples=1000, max_body_bytes=400_000) as c:
         t = np.arange(1001) * 1e-4
-        assert_problem(c.post("/v1/pulses", json={"time": t.tolist(), "acceleration": [0.0] * 1001, "unit": "g",
-                                                  "impact_speed": 1}), 422, "/time")
+        assert_problem(
+            c.post(
+                "/v1/pulses", json={"time": t.tolist(), "acceleration": [0.0] * 1001, "unit": "g", "impact_speed": 1}
+            ),
+            422,
+            "/time",
+        )
         resp = upload_ev5(c, nhtsa, curves=("093",))
         assert_problem(resp, 422, "/channels/0")  # 3500 samples > 1000
         t = np.arange(30_000) * 1e-4
@@ -227,8 +276,13 @@ def test_metrics_options_and_their_errors(client, nhtsa):
 
 def test_pages_of_pulses(client):
     t, a, _ = square()
-    ids = [client.post("/v1/pulses", json={"name": f"p{i}", "time": t.tolist(), "acceleration": a.tolist(),
-                                           "unit": "g", "impact_speed": 15.6}).json()["id"] for i in range(3)]
+    ids = [
+        client.post(
+            "/v1/pulses",
+            json={"name": f"p{i}", "time": t.tolist(), "acceleration": a.tolist(), "unit": "g", "impact_speed": 15.6},
+        ).json()["id"]
+        for i in range(3)
+    ]
     seen, token = [], ""
     while True:
         page = client.get("/v1/pulses", params={"page_size": 2, "page_token": token}).json()
@@ -255,13 +309,17 @@ def test_simulation_severity_matches_the_exact_impact_metrics(client):
     assert c["time_of_zero_velocity"]["value"] == pytest.approx(im["time_of_dynamic_crush"], abs=2e-4)
     assert_close_to_scale(c["rebound_velocity"]["value"], im["rebound_velocity"], rel=1e-3, what="rebound (samples)")
     assert c["peak_deceleration"]["cfc"] is None
-    assert_not_above(c["peak_deceleration"]["value"], sim["metrics"]["chassis"]["max_acceleration"],
-                     sim["metrics"]["chassis"]["max_acceleration"], SINGLE_RUN, what="sampled peak, exact peak")
+    assert_not_above(
+        c["peak_deceleration"]["value"],
+        sim["metrics"]["chassis"]["max_acceleration"],
+        sim["metrics"]["chassis"]["max_acceleration"],
+        SINGLE_RUN,
+        what="sampled peak, exact peak",
+    )
     filtered = client.get(f"/v1/simulations/{sim['id']}/severity", params={"cfc": "60"}).json()
     assert filtered["channels"]["chassis"]["peak_deceleration"]["cfc"] == 60
     bumper = client.get(f"/v1/simulations/{sim['id']}/severity", params={"body": "bumper_beam"}).json()
     assert set(bumper["channels"]) == {"bumper_beam"}
     assert_problem(client.get(f"/v1/simulations/{sim['id']}/severity", params={"body": "wheel"}), 422, "/body")
     paper = post(client, {"simulation": {"end_time": 0.5, "output_interval": 0.001}}, wait="true").json()
-    assert_problem(client.get(f"/v1/simulations/{paper['id']}/severity", params={"hic_cfc": "1000"}), 422,
-                   "/hic_cfc")
+    assert_problem(client.get(f"/v1/simulations/{paper['id']}/severity", params={"hic_cfc": "1000"}), 422, "/hic_cfc")

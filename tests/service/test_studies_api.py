@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Studies through the API: grids against single runs, sensitivities, optimisation, cancel, recovery, Dask."""
 
 from __future__ import annotations
@@ -15,8 +16,12 @@ from solver import make_pulse, paper_model, simulate
 from ..accuracy import BATCH, SAME, assert_close_to_scale
 from ..conftest import LiveServer, poll, wait_done
 
-PAPER_METRICS = ["chassis.max_displacement", "chassis.max_acceleration", "chassis.t_max_displacement",
-                 "bumper_beam.min_velocity"]
+PAPER_METRICS = [
+    "chassis.max_displacement",
+    "chassis.max_acceleration",
+    "chassis.t_max_displacement",
+    "bumper_beam.min_velocity",
+]
 
 
 def wait_study(c, sid: str, timeout: float = 60.0) -> dict:
@@ -46,10 +51,16 @@ def all_rows(c, sid: str, page_size: int = 7) -> list[dict]:
 
 
 def test_grid_reproduces_single_simulations_row_for_row(client):
-    body = {"kind": "grid", "preset": "paper-2026", "metrics": PAPER_METRICS, "parameters": [
-        {"path": "vehicle.crash_box_left.stiffness", "values": [20000, 40000, 90000]},
-        {"path": "vehicle.chassis.damping", "values": [2500, 5000]},
-        {"path": "impact.duration", "values": [0.1, 0.2]}]}
+    body = {
+        "kind": "grid",
+        "preset": "paper-2026",
+        "metrics": PAPER_METRICS,
+        "parameters": [
+            {"path": "vehicle.crash_box_left.stiffness", "values": [20000, 40000, 90000]},
+            {"path": "vehicle.chassis.damping", "values": [2500, 5000]},
+            {"path": "impact.duration", "values": [0.1, 0.2]},
+        ],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     assert done["progress"]["done"] == done["progress"]["total"] == 12
@@ -58,11 +69,14 @@ def test_grid_reproduces_single_simulations_row_for_row(client):
     preset = client.get("/v1/presets/paper-2026").json()["scenario"]
     for r in rows:
         sc = {**preset}
-        sc["vehicle"] = {**preset["vehicle"], "crash_box_left": {**preset["vehicle"]["crash_box_left"],
-                                                                 "stiffness": r["parameters"][
-                                                                     "vehicle.crash_box_left.stiffness"]},
-                         "chassis": {**preset["vehicle"]["chassis"],
-                                     "damping": r["parameters"]["vehicle.chassis.damping"]}}
+        sc["vehicle"] = {
+            **preset["vehicle"],
+            "crash_box_left": {
+                **preset["vehicle"]["crash_box_left"],
+                "stiffness": r["parameters"]["vehicle.crash_box_left.stiffness"],
+            },
+            "chassis": {**preset["vehicle"]["chassis"], "damping": r["parameters"]["vehicle.chassis.damping"]},
+        }
         sc["impact"] = {**preset["impact"], "duration": r["parameters"]["impact.duration"]}
         sim = client.post("/v1/simulations", params={"wait": "true"}, json=sc).json()
         assert sim["state"] == "succeeded"
@@ -72,26 +86,47 @@ def test_grid_reproduces_single_simulations_row_for_row(client):
 
 
 def test_grid_of_a_crush_model_runs_each_scenario_fully(client):
-    body = {"kind": "grid", "preset": "barrier-four-mass", "parameters": [
-        {"path": "impact.speed", "values": [12.0, 15.6]}],
-        "metrics": ["impact.dynamic_crush", "chassis.min_acceleration"]}
+    body = {
+        "kind": "grid",
+        "preset": "barrier-four-mass",
+        "parameters": [{"path": "impact.speed", "values": [12.0, 15.6]}],
+        "metrics": ["impact.dynamic_crush", "chassis.min_acceleration"],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     preset = client.get("/v1/presets/barrier-four-mass").json()["scenario"]
     for r in all_rows(client, done["id"]):
         sc = {**preset, "impact": {**preset["impact"], "speed": r["parameters"]["impact.speed"]}}
         sim = client.post("/v1/simulations", params={"wait": "true"}, json=sc).json()
-        assert_close_to_scale(r["metrics"]["impact.dynamic_crush"], sim["metrics"]["impact"]["dynamic_crush"],
-                              rel=SAME, what="dynamic crush")
-        assert_close_to_scale(r["metrics"]["chassis.min_acceleration"],
-                              sim["metrics"]["chassis"]["min_acceleration"], rel=SAME, what="min acceleration")
+        assert_close_to_scale(
+            r["metrics"]["impact.dynamic_crush"],
+            sim["metrics"]["impact"]["dynamic_crush"],
+            rel=SAME,
+            what="dynamic crush",
+        )
+        assert_close_to_scale(
+            r["metrics"]["chassis.min_acceleration"],
+            sim["metrics"]["chassis"]["min_acceleration"],
+            rel=SAME,
+            what="min acceleration",
+        )
 
 
 def test_sample_study_summary_csv_and_kept_histories(client):
-    body = {"kind": "sample", "preset": "paper-2026", "n": 300, "sampler": "lhs", "seed": 5, "keep_histories": 2,
-            "metrics": ["chassis.max_displacement", "chassis.max_acceleration"], "rank_by": "chassis.max_acceleration",
-            "parameters": [{"path": "vehicle.crash_box_right.stiffness", "lower": 1e4, "upper": 1e5, "scale": "log"},
-                           {"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 300,
+        "sampler": "lhs",
+        "seed": 5,
+        "keep_histories": 2,
+        "metrics": ["chassis.max_displacement", "chassis.max_acceleration"],
+        "rank_by": "chassis.max_acceleration",
+        "parameters": [
+            {"path": "vehicle.crash_box_right.stiffness", "lower": 1e4, "upper": 1e5, "scale": "log"},
+            {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
+        ],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     rows = all_rows(client, done["id"], page_size=64)
@@ -118,22 +153,36 @@ def test_sample_study_summary_csv_and_kept_histories(client):
     r = client.post(f"/v1/studies/{done['id']}/rows/123:simulate")
     assert r.status_code == 202, r.text
     sim = wait_done(client, r.json()["id"])
-    assert_close_to_scale(sim["metrics"]["chassis"]["max_displacement"],
-                          rows[123]["metrics"]["chassis.max_displacement"], rel=BATCH, what="row 123")
+    assert_close_to_scale(
+        sim["metrics"]["chassis"]["max_displacement"],
+        rows[123]["metrics"]["chassis.max_displacement"],
+        rel=BATCH,
+        what="row 123",
+    )
     assert sim["scenario"]["impact"]["peak_force"] == rows[123]["parameters"]["impact.peak_force"]
     assert client.post(f"/v1/studies/{done['id']}/rows/300:simulate").status_code == 404
 
 
 def test_local_sensitivity_matches_linearity_and_finite_differences(client):
-    body = {"kind": "sensitivity", "preset": "paper-2026", "metrics": ["chassis.max_displacement"],
-            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000},
-                           {"path": "vehicle.chassis.stiffness", "lower": 50000, "upper": 200000}]}
+    body = {
+        "kind": "sensitivity",
+        "preset": "paper-2026",
+        "metrics": ["chassis.max_displacement"],
+        "parameters": [
+            {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
+            {"path": "vehicle.chassis.stiffness", "lower": 50000, "upper": 200000},
+        ],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     local = done["result"]["local"]["chassis.max_displacement"]
     # the model is linear in the force: elasticity exactly 1, swings proportional to the bounds
-    assert_close_to_scale(local["parameters"]["impact.peak_force"]["elasticity"], 1.0, rel=1e-7,
-                          what="elasticity (a central difference of batch peaks)")
+    assert_close_to_scale(
+        local["parameters"]["impact.peak_force"]["elasticity"],
+        1.0,
+        rel=1e-7,
+        what="elasticity (a central difference of batch peaks)",
+    )
     assert_close_to_scale(local["parameters"]["impact.peak_force"]["at_upper"], local["base"] * 1.5, rel=BATCH)
     # an independent central difference of the solver with a 10x larger step
     k0, h = 100000.0, 1e-2
@@ -143,8 +192,12 @@ def test_local_sensitivity_matches_linearity_and_finite_differences(client):
         return simulate(m, 2.0, 1e-3).peaks.max["chassis.displacement"].value
 
     fd = (peak(k0 * (1 + h)) - peak(k0 * (1 - h))) / (2 * h) / peak(k0)
-    assert_close_to_scale(local["parameters"]["vehicle.chassis.stiffness"]["elasticity"], fd, rel=2e-4,
-                          what="elasticity against a 10 times wider difference (truncation, not accuracy)")
+    assert_close_to_scale(
+        local["parameters"]["vehicle.chassis.stiffness"]["elasticity"],
+        fd,
+        rel=2e-4,
+        what="elasticity against a 10 times wider difference (truncation, not accuracy)",
+    )
     # tornado order: the force swing is x(108 kN) - x(36 kN) = the base peak; the stiffness swing from two runs
     stiff_swing = abs(peak(50000.0) - peak(200000.0))
     order = ["impact.peak_force", "vehicle.chassis.stiffness"]
@@ -153,10 +206,17 @@ def test_local_sensitivity_matches_linearity_and_finite_differences(client):
 
 
 def test_global_sobol_indices_through_the_api(client):
-    body = {"kind": "sensitivity", "preset": "paper-2026", "n": 256, "seed": 2,
-            "metrics": ["chassis.max_displacement"],
-            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000},
-                           {"path": "vehicle.bumper_beam.mass", "lower": 1.5, "upper": 2.5}]}
+    body = {
+        "kind": "sensitivity",
+        "preset": "paper-2026",
+        "n": 256,
+        "seed": 2,
+        "metrics": ["chassis.max_displacement"],
+        "parameters": [
+            {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
+            {"path": "vehicle.bumper_beam.mass", "lower": 1.5, "upper": 2.5},
+        ],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     assert done["progress"]["total"] == 1 + 4 * 2 + 256 * 4
@@ -170,10 +230,16 @@ def test_global_sobol_indices_through_the_api(client):
 def test_optimiser_finds_the_analytic_optimum_of_the_linear_model(client):
     # peaks are linear in the force: min acceleration s.t. displacement >= 0.2 m is F* = 0.2 / (x per newton)
     x1 = simulate(paper_model(), 2.0, 1e-3).peaks.max["chassis.displacement"].value / 72000.0
-    body = {"kind": "optimize", "preset": "paper-2026", "seed": 3, "max_iterations": 200, "tolerance": 1e-12,
-            "parameters": [{"path": "impact.peak_force", "lower": 10000, "upper": 100000}],
-            "objective": {"metric": "chassis.max_acceleration", "absolute": True},
-            "constraints": [{"metric": "chassis.max_displacement", "op": ">=", "value": 0.2}]}
+    body = {
+        "kind": "optimize",
+        "preset": "paper-2026",
+        "seed": 3,
+        "max_iterations": 200,
+        "tolerance": 1e-12,
+        "parameters": [{"path": "impact.peak_force", "lower": 10000, "upper": 100000}],
+        "objective": {"metric": "chassis.max_acceleration", "absolute": True},
+        "constraints": [{"metric": "chassis.max_displacement", "op": ">=", "value": 0.2}],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     res = done["result"]
@@ -186,11 +252,20 @@ def test_optimiser_finds_the_analytic_optimum_of_the_linear_model(client):
 def test_inverse_targets_recover_known_parameters(client):
     pulse = make_pulse("half_sine", peak_force=60000.0, duration=0.2)
     truth = simulate(paper_model(pulse, k3L=150000.0, k3R=150000.0), 2.0, 1e-3).peaks
-    body = {"kind": "optimize", "preset": "paper-2026", "seed": 1, "max_iterations": 40,
-            "parameters": [{"path": "impact.peak_force", "lower": 30000, "upper": 100000},
-                           {"path": "vehicle.chassis.stiffness", "lower": 50000, "upper": 200000}],
-            "targets": [{"metric": "chassis.max_displacement", "value": truth.max["chassis.displacement"].value},
-                        {"metric": "chassis.max_acceleration", "value": truth.max["chassis.acceleration"].value}]}
+    body = {
+        "kind": "optimize",
+        "preset": "paper-2026",
+        "seed": 1,
+        "max_iterations": 40,
+        "parameters": [
+            {"path": "impact.peak_force", "lower": 30000, "upper": 100000},
+            {"path": "vehicle.chassis.stiffness", "lower": 50000, "upper": 200000},
+        ],
+        "targets": [
+            {"metric": "chassis.max_displacement", "value": truth.max["chassis.displacement"].value},
+            {"metric": "chassis.max_acceleration", "value": truth.max["chassis.acceleration"].value},
+        ],
+    }
     done = wait_study(client, post(client, body)["id"], timeout=120)
     assert done["state"] == "succeeded", done
     for t in done["result"]["targets"]:
@@ -202,10 +277,8 @@ def test_inverse_targets_recover_known_parameters(client):
 
 BAD = [
     ({"parameters": [{"path": "vehicle.crash_box_left.stifness", "lower": 1, "upper": 2}]}, "/parameters/0/path"),
-    ({"parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 5, "upper": 2}]},
-     "/parameters/0/upper"),
-    ({"parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": -5, "upper": 2}]},
-     "/parameters/0/lower"),
+    ({"parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 5, "upper": 2}]}, "/parameters/0/upper"),
+    ({"parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": -5, "upper": 2}]}, "/parameters/0/lower"),
     ({"n": 10**9}, "/n"),
     ({"n": 0}, "/n"),
     ({"kind": "optimize", "n": None, "objective": {"metric": "chassis.max_speed"}}, "/objective/metric"),
@@ -220,8 +293,12 @@ BAD = [
 
 @pytest.mark.parametrize(("over", "pointer"), BAD)
 def test_bad_studies_get_422_naming_the_field(client, over, pointer):
-    body = {"kind": "sample", "preset": "paper-2026", "n": 10,
-            "parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 1e4, "upper": 1e5}]} | over
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 10,
+        "parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 1e4, "upper": 1e5}],
+    } | over
     body = {k: v for k, v in body.items() if v is not None}
     r = client.post("/v1/studies", json=body)
     assert r.status_code == 422, r.text
@@ -232,8 +309,13 @@ def test_bad_studies_get_422_naming_the_field(client, over, pointer):
 
 def test_a_cancelled_study_keeps_its_finished_rows(make_client):
     with make_client(study_chunk_rows=256) as c:
-        body = {"kind": "sample", "preset": "paper-2026", "n": 200_000, "metrics": ["chassis.max_displacement"],
-                "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+        body = {
+            "kind": "sample",
+            "preset": "paper-2026",
+            "n": 200_000,
+            "metrics": ["chassis.max_displacement"],
+            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}],
+        }
         sid = post(c, body)["id"]
         assert poll(lambda: c.get(f"/v1/studies/{sid}").json()["progress"]["done"] >= 512, timeout=60)
         r = c.post(f"/v1/studies/{sid}:cancel")
@@ -256,9 +338,14 @@ def test_a_cancelled_study_keeps_its_finished_rows(make_client):
 
 
 def test_an_interrupted_study_resumes_after_a_restart(database_url, clean_db):
-    body = {"kind": "sample", "preset": "paper-2026", "n": 60_000, "seed": 9,
-            "metrics": ["chassis.max_displacement"],
-            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 60_000,
+        "seed": 9,
+        "metrics": ["chassis.max_displacement"],
+        "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}],
+    }
     import os
     import signal
 
@@ -292,14 +379,24 @@ def test_dask_backend_gives_the_same_rows_as_the_local_pool(make_client):
 
     from service.kit.pool import dask_pool
 
-    body = {"kind": "sample", "preset": "paper-2026", "n": 600, "seed": 11, "sampler": "halton",
-            "metrics": ["chassis.max_displacement", "crash_box_left.min_acceleration"],
-            "parameters": [{"path": "vehicle.crash_box_left.damping", "lower": 100, "upper": 400},
-                           {"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 600,
+        "seed": 11,
+        "sampler": "halton",
+        "metrics": ["chassis.max_displacement", "crash_box_left.min_acceleration"],
+        "parameters": [
+            {"path": "vehicle.crash_box_left.damping", "lower": 100, "upper": 400},
+            {"path": "impact.peak_force", "lower": 36000, "upper": 108000},
+        ],
+    }
     with make_client(study_chunk_rows=128) as c:
         local = c.get(f"/v1/studies/{wait_study(c, post(c, body)['id'])['id']}/rows.csv").text
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as lc, \
-            distributed.Client(lc) as dc:
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as lc,
+        distributed.Client(lc) as dc,
+    ):
         with make_client(study_chunk_rows=128, executor_factory=dask_pool(dc)) as c:
             done = wait_study(c, post(c, body)["id"])
             assert done["state"] == "succeeded", done
@@ -315,10 +412,16 @@ def test_summary_in_bounded_column_groups_matches_numpy(client, monkeypatch):
 
     monkeypatch.setattr(stu, "SUMMARY_FLOATS", 50)  # one metric column at a time for 200 rows
     assert stu.column_groups(200, 3) == [[0], [1], [2]]
-    body = {"kind": "sample", "preset": "paper-2026", "n": 200, "seed": 8, "rank_by": "chassis.min_acceleration",
-            "rank_order": "max", "metrics": ["chassis.max_displacement", "chassis.min_acceleration",
-                                             "bumper_beam.max_velocity"],
-            "parameters": [{"path": "vehicle.chassis.damping", "lower": 1000, "upper": 9000}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 200,
+        "seed": 8,
+        "rank_by": "chassis.min_acceleration",
+        "rank_order": "max",
+        "metrics": ["chassis.max_displacement", "chassis.min_acceleration", "bumper_beam.max_velocity"],
+        "parameters": [{"path": "vehicle.chassis.damping", "lower": 1000, "upper": 9000}],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     rows = all_rows(client, done["id"], page_size=50)
@@ -334,8 +437,12 @@ def test_summary_in_bounded_column_groups_matches_numpy(client, monkeypatch):
 
 
 def test_a_metric_a_run_does_not_define_is_null_alone(client):
-    body = {"kind": "grid", "preset": "barrier-four-mass", "parameters": [{"path": "impact.speed", "values": [12.0]}],
-            "metrics": ["barrier_bumper.permanent_set", "impact.dynamic_crush"]}
+    body = {
+        "kind": "grid",
+        "preset": "barrier-four-mass",
+        "parameters": [{"path": "impact.speed", "values": [12.0]}],
+        "metrics": ["barrier_bumper.permanent_set", "impact.dynamic_crush"],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded" and done["progress"]["failed"] == 0, done
     (row,) = all_rows(client, done["id"])
@@ -347,8 +454,14 @@ def test_a_metric_a_run_does_not_define_is_null_alone(client):
 
 MORE_BAD = [
     ({"base": {"simulation": {"end_time": 2.0, "output_interval": 5e-6}}, "preset": None}, "/base/simulation"),
-    ({"kind": "grid", "n": None, "parameters": [
-        {"path": "vehicle.chassis.mass", "lower": 100, "upper": 300, "values": [1e-7, 250]}]}, "/parameters/0/values"),
+    (
+        {
+            "kind": "grid",
+            "n": None,
+            "parameters": [{"path": "vehicle.chassis.mass", "lower": 100, "upper": 300, "values": [1e-7, 250]}],
+        },
+        "/parameters/0/values",
+    ),
     ({"parameters": [{"path": "simulation.output_interval", "lower": 1e-6, "upper": 1e-3}]}, "/parameters/0/lower"),
     ({"kind": "sensitivity", "n": 1}, "/n"),
     ({"kind": "sensitivity", "n": 48}, "/n"),
@@ -357,8 +470,12 @@ MORE_BAD = [
 
 @pytest.mark.parametrize(("over", "prefix"), MORE_BAD)
 def test_limits_and_every_value_of_a_parameter_are_checked(client, over, prefix):
-    body = {"kind": "sample", "preset": "paper-2026", "n": 10,
-            "parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 1e4, "upper": 1e5}]} | over
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 10,
+        "parameters": [{"path": "vehicle.crash_box_left.stiffness", "lower": 1e4, "upper": 1e5}],
+    } | over
     body = {k: v for k, v in body.items() if v is not None}
     r = client.post("/v1/studies", json=body)
     assert r.status_code == 422, r.text
@@ -366,10 +483,16 @@ def test_limits_and_every_value_of_a_parameter_are_checked(client, over, prefix)
 
 
 def test_best_rows_of_an_optimisation_are_feasible(client):
-    body = {"kind": "optimize", "preset": "paper-2026", "seed": 2, "max_iterations": 15, "keep_histories": 1,
-            "parameters": [{"path": "impact.peak_force", "lower": 10000, "upper": 100000}],
-            "objective": {"metric": "chassis.max_acceleration", "absolute": True},
-            "constraints": [{"metric": "chassis.max_displacement", "op": ">=", "value": 0.3}]}
+    body = {
+        "kind": "optimize",
+        "preset": "paper-2026",
+        "seed": 2,
+        "max_iterations": 15,
+        "keep_histories": 1,
+        "parameters": [{"path": "impact.peak_force", "lower": 10000, "upper": 100000}],
+        "objective": {"metric": "chassis.max_acceleration", "absolute": True},
+        "constraints": [{"metric": "chassis.max_displacement", "op": ">=", "value": 0.3}],
+    }
     done = wait_study(client, post(client, body)["id"])
     assert done["state"] == "succeeded", done
     best = done["summary"]["best"]
@@ -380,8 +503,13 @@ def test_best_rows_of_an_optimisation_are_feasible(client):
 
 def test_a_study_survives_its_pool_being_killed_and_simulations_still_run(make_client):
     with make_client(study_chunk_rows=512) as c:
-        body = {"kind": "sample", "preset": "paper-2026", "n": 20_000, "metrics": ["chassis.max_displacement"],
-                "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+        body = {
+            "kind": "sample",
+            "preset": "paper-2026",
+            "n": 20_000,
+            "metrics": ["chassis.max_displacement"],
+            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}],
+        }
         sid = post(c, body)["id"]
         assert poll(lambda: c.get(f"/v1/studies/{sid}").json()["progress"]["done"] >= 1024, timeout=60)
         for pid in c.app.state.runner.pool.worker_pids():  # every worker dies mid-chunk
@@ -398,8 +526,13 @@ def test_a_study_that_keeps_killing_the_service_is_failed_not_resumed_forever(ma
     from service.studies.driver import MAX_STARTS
     from service.studies.schemas import StudyRequest
 
-    body = {"kind": "sample", "preset": "paper-2026", "n": 100, "metrics": ["chassis.max_displacement"],
-            "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 100,
+        "metrics": ["chassis.max_displacement"],
+        "parameters": [{"path": "impact.peak_force", "lower": 36000, "upper": 108000}],
+    }
     with make_client() as c:
         state = c.app.state
         with session_scope(state.sessions) as s:
@@ -412,8 +545,12 @@ def test_a_study_that_keeps_killing_the_service_is_failed_not_resumed_forever(ma
 
 
 def test_row_page_tokens_are_bound_to_their_study(client):
-    body = {"kind": "grid", "preset": "paper-2026", "metrics": ["chassis.max_displacement"], "parameters": [
-        {"path": "vehicle.chassis.damping", "values": [2500, 5000, 7500]}]}
+    body = {
+        "kind": "grid",
+        "preset": "paper-2026",
+        "metrics": ["chassis.max_displacement"],
+        "parameters": [{"path": "vehicle.chassis.damping", "values": [2500, 5000, 7500]}],
+    }
     a, b = (wait_study(client, post(client, body)["id"]) for _ in range(2))
     token = client.get(f"/v1/studies/{a['id']}/rows", params={"page_size": 1}).json()["next_page_token"]
     assert client.get(f"/v1/studies/{a['id']}/rows", params={"page_token": token}).status_code == 200

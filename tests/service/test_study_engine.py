@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The study numerics against analytic truth: Ishigami Sobol indices, a constrained optimum, designs."""
 
 from __future__ import annotations
@@ -28,8 +29,11 @@ def ishigami_truth() -> tuple[np.ndarray, np.ndarray]:
 
 
 def request(**kw: object) -> StudyRequest:
-    body = {"kind": "sensitivity", "preset": "paper-2026", "parameters": [
-        {"path": f"p.x{i}", "lower": -math.pi, "upper": math.pi} for i in range(3)]} | kw
+    body = {
+        "kind": "sensitivity",
+        "preset": "paper-2026",
+        "parameters": [{"path": f"p.x{i}", "lower": -math.pi, "upper": math.pi} for i in range(3)],
+    } | kw
     return StudyRequest.model_validate(body)
 
 
@@ -49,8 +53,17 @@ def test_sobol_indices_of_ishigami_match_closed_form():
 
 
 def test_log_scale_maps_the_unit_cube_log_uniformly():
-    req = StudyRequest.model_validate({"kind": "sample", "preset": "paper-2026", "n": 4, "parameters": [
-        {"path": "a.b", "lower": 1e3, "upper": 1e5, "scale": "log"}, {"path": "c.d", "lower": -1, "upper": 1}]})
+    req = StudyRequest.model_validate(
+        {
+            "kind": "sample",
+            "preset": "paper-2026",
+            "n": 4,
+            "parameters": [
+                {"path": "a.b", "lower": 1e3, "upper": 1e5, "scale": "log"},
+                {"path": "c.d", "lower": -1, "upper": 1},
+            ],
+        }
+    )
     space = Space.of(req)
     X = space.from_unit(np.array([[0.0, 0.0], [0.5, 0.5], [1.0, 1.0]]))
     assert_close_to_scale(X, [[1e3, -1], [1e4, 0], [1e5, 1]], [1e5, 1.0], SAME, what="from the unit cube")
@@ -59,8 +72,17 @@ def test_log_scale_maps_the_unit_cube_log_uniformly():
 
 @pytest.mark.parametrize("sampler", ["lhs", "sobol", "halton"])
 def test_sample_designs_are_deterministic_in_bounds_and_chunk_independent(sampler):
-    body = {"kind": "sample", "preset": "paper-2026", "n": 1000, "sampler": sampler, "seed": 7, "parameters": [
-        {"path": "a.b", "lower": 2.0, "upper": 5.0}, {"path": "c.d", "lower": 1e-3, "upper": 1.0, "scale": "log"}]}
+    body = {
+        "kind": "sample",
+        "preset": "paper-2026",
+        "n": 1000,
+        "sampler": sampler,
+        "seed": 7,
+        "parameters": [
+            {"path": "a.b", "lower": 2.0, "upper": 5.0},
+            {"path": "c.d", "lower": 1e-3, "upper": 1.0, "scale": "log"},
+        ],
+    }
     req = StudyRequest.model_validate(body)
     space = Space.of(req)
     whole = np.vstack(list(design_chunks(req, space, np.zeros(2), 1000)))
@@ -75,8 +97,13 @@ def test_sample_designs_are_deterministic_in_bounds_and_chunk_independent(sample
 
 
 def test_grid_is_the_full_factorial_in_order():
-    req = StudyRequest.model_validate({"kind": "grid", "preset": "paper-2026", "parameters": [
-        {"path": "a.b", "values": [1, 2, 3]}, {"path": "c.d", "values": [10, 20]}]})
+    req = StudyRequest.model_validate(
+        {
+            "kind": "grid",
+            "preset": "paper-2026",
+            "parameters": [{"path": "a.b", "values": [1, 2, 3]}, {"path": "c.d", "values": [10, 20]}],
+        }
+    )
     space = Space.of(req)
     rows = np.vstack(list(design_chunks(req, space, np.zeros(2), 4)))
     np.testing.assert_array_equal(rows, [[1, 10], [1, 20], [2, 10], [2, 20], [3, 10], [3, 20]])
@@ -91,13 +118,22 @@ def analytic(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def test_optimiser_finds_the_constrained_optimum_of_an_analytic_problem():
     # min (x-1)^2 + (y-2)^2 subject to x + y <= 2: the projection of (1, 2) on the line, (0.5, 1.5)
-    req = StudyRequest.model_validate({
-        "kind": "optimize", "preset": "paper-2026", "seed": 4, "max_iterations": 300, "tolerance": 1e-10,
-        "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
-        "objective": {"metric": "f.value"}, "constraints": [{"metric": "g.value", "op": "<=", "value": 2.0}]})
+    req = StudyRequest.model_validate(
+        {
+            "kind": "optimize",
+            "preset": "paper-2026",
+            "seed": 4,
+            "max_iterations": 300,
+            "tolerance": 1e-10,
+            "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
+            "objective": {"metric": "f.value"},
+            "constraints": [{"metric": "g.value", "op": "<=", "value": 2.0}],
+        }
+    )
     seen: list[int] = []
-    out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic,
-                      lambda X, Y, ok: seen.append(X.shape[0]), lambda: False)
+    out = optimise(
+        req, Space.of(req), ("f.value", "g.value"), analytic, lambda X, Y, ok: seen.append(X.shape[0]), lambda: False
+    )
     assert out["feasible"]
     x = out["optimum"]["parameters"]
     assert x["a.x"] == pytest.approx(0.5, abs=2e-3) and x["a.y"] == pytest.approx(1.5, abs=2e-3)
@@ -109,10 +145,16 @@ def test_optimiser_finds_the_constrained_optimum_of_an_analytic_problem():
 
 
 def test_inverse_targets_are_hit_by_the_polish():
-    req = StudyRequest.model_validate({
-        "kind": "optimize", "preset": "paper-2026", "seed": 1, "max_iterations": 30,
-        "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
-        "targets": [{"metric": "f.value", "value": 1.25}, {"metric": "g.value", "value": 2.0}]})
+    req = StudyRequest.model_validate(
+        {
+            "kind": "optimize",
+            "preset": "paper-2026",
+            "seed": 1,
+            "max_iterations": 30,
+            "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
+            "targets": [{"metric": "f.value", "value": 1.25}, {"metric": "g.value", "value": 2.0}],
+        }
+    )
     out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic, lambda *a: None, lambda: False)
     for t in out["targets"]:
         assert abs(t["relative_error"]) < 1e-7, t
@@ -121,11 +163,16 @@ def test_inverse_targets_are_hit_by_the_polish():
 
 
 def test_cancelled_optimisation_reports_its_best_so_far():
-    req = StudyRequest.model_validate({
-        "kind": "optimize", "preset": "paper-2026", "parameters": [{"path": "a.x", "lower": -3, "upper": 3},
-                                                                   {"path": "a.y", "lower": -3, "upper": 3}],
-        "objective": {"metric": "f.value"}})
+    req = StudyRequest.model_validate(
+        {
+            "kind": "optimize",
+            "preset": "paper-2026",
+            "parameters": [{"path": "a.x", "lower": -3, "upper": 3}, {"path": "a.y", "lower": -3, "upper": 3}],
+            "objective": {"metric": "f.value"},
+        }
+    )
     calls = []
-    out = optimise(req, Space.of(req), ("f.value", "g.value"), analytic, lambda *a: calls.append(1),
-                      lambda: len(calls) >= 3)
+    out = optimise(
+        req, Space.of(req), ("f.value", "g.value"), analytic, lambda *a: calls.append(1), lambda: len(calls) >= 3
+    )
     assert out["status"] == "cancelled" and len(calls) == 3 and "optimum" in out

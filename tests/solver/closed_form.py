@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Independent closed-form response of a single-degree-of-freedom oscillator to piecewise pulses.
 
 Particular solution plus homogeneous solution from the characteristic roots, segment by segment;
@@ -69,8 +70,9 @@ def tabulated_segments(times: list[float], forces: list[float]) -> list[tuple[fl
     return out
 
 
-def sdof_response(m: float, c: float, k: float, segs: list, t: np.ndarray, x0: float = 0.0,
-                  v0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def sdof_response(
+    m: float, c: float, k: float, segs: list, t: np.ndarray, x0: float = 0.0, v0: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Displacement and velocity of ``m x'' + c x' + k x = F(t)`` at times ``t``."""
     x_out, v_out = np.zeros_like(t), np.zeros_like(t)
     edges = sorted({0.0, *[s0 for s0, _, _ in segs], *[s1 for _, s1, _ in segs]})
@@ -78,6 +80,7 @@ def sdof_response(m: float, c: float, k: float, segs: list, t: np.ndarray, x0: f
     x, v = x0, v0
     for a, b in zip(edges[:-1], edges[1:], strict=False):
         terms = next((tm for s0, s1, tm in segs if s0 <= a < s1), [])
+
         def solve(s, terms=terms, x=x, v=v):
             xp, vp = np.zeros_like(s), np.zeros_like(s)
             xp0, vp0 = 0.0, 0.0
@@ -88,6 +91,7 @@ def sdof_response(m: float, c: float, k: float, segs: list, t: np.ndarray, x0: f
                 xp0, vp0 = xp0 + qx[0], vp0 + qv[0]
             hx, hv = _homogeneous(m, c, k, x - xp0, v - vp0, s)
             return xp + hx, vp + hv
+
         mask = (t >= a) & (t < b)
         if mask.any():
             xs, vs = solve(t[mask] - a)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Solver against closed-form single-degree-of-freedom responses and the paper's preset."""
 
 from __future__ import annotations
@@ -35,8 +36,11 @@ KINDS = ["half_sine", "haversine", "triangular", "rectangular"]
 
 
 def sdof(m: float, c: float, k: float, pulse, x0: float = 0.0, v0: float = 0.0) -> LinearModel:
-    return LinearModel([Body("mass", m, x0, v0)], [Element("spring", "mass", "ground", k, c)],
-                       [Load("mass", pulse)] if pulse is not None else [])
+    return LinearModel(
+        [Body("mass", m, x0, v0)],
+        [Element("spring", "mass", "ground", k, c)],
+        [Load("mass", pulse)] if pulse is not None else [],
+    )
 
 
 def check(res, m, c, k, segs, x0=0.0, v0=0.0, rel=SINGLE_RUN):
@@ -117,8 +121,12 @@ def test_quasi_static_limit_gives_force_over_stiffness():
 def test_paper_preset_reproduces_the_corrected_model():
     res = simulate(paper_model(), 2.0, 1e-3)
     ch = res.peaks.body("chassis")
-    for key, figure in (("max_displacement", 0.33708), ("max_velocity", 3.7346), ("max_acceleration", 77.60),
-                        ("min_acceleration", -84.18)):  # the figures docs/model.md prints, to their digits
+    for key, figure in (
+        ("max_displacement", 0.33708),
+        ("max_velocity", 3.7346),
+        ("max_acceleration", 77.60),
+        ("min_acceleration", -84.18),
+    ):  # the figures docs/model.md prints, to their digits
         assert_close_to_scale(ch[key], figure, rel=1e-4, what=key)
     assert ch["t_max_displacement"] == pytest.approx(0.1563, rel=1e-3)
 
@@ -144,8 +152,13 @@ def test_peaks_lie_between_samples_and_beat_every_sample():
         assert_not_above(pk.min[name].value, series.min(), scale, SINGLE_RUN, what=f"min {name}")
     fine = simulate(paper_model(), 2.0, 1e-4)
     x = fine.displacement[fine.body_names.index("chassis")]
-    assert_not_below(pk.max["chassis.displacement"].value, x.max(), np.max(np.abs(x)), SINGLE_RUN,
-                     what="against a 100 times finer grid")
+    assert_not_below(
+        pk.max["chassis.displacement"].value,
+        x.max(),
+        np.max(np.abs(x)),
+        SINGLE_RUN,
+        what="against a 100 times finer grid",
+    )
 
 
 def test_acceleration_extrema_include_one_sided_limits_at_pulse_jumps():
@@ -192,8 +205,9 @@ def test_modal_analysis_of_a_single_oscillator():
 def test_modal_analysis_two_dof_closed_form():
     # m-k-m-k-ground chain: w^2 = (k/m)(3 -+ sqrt(5))/2
     m, k = 3.0, 5000.0
-    model = LinearModel([Body("a", m), Body("b", m)],
-                        [Element("ab", "a", "b", k, 0.0), Element("bg", "b", "ground", k, 0.0)])
+    model = LinearModel(
+        [Body("a", m), Body("b", m)], [Element("ab", "a", "b", k, 0.0), Element("bg", "b", "ground", k, 0.0)]
+    )
     f = modal_analysis(model).frequencies_hz
     expect = np.sqrt(k / m * (3 - np.array([math.sqrt(5), -math.sqrt(5)])) / 2) / (2 * math.pi)
     assert_close_to_scale(f, expect, expect, SINGLE_RUN, what="frequencies")
@@ -206,22 +220,25 @@ def test_failed_solve_is_a_result_not_an_exception():
     assert not res.success and res.status == -1 and "finite" in res.message
 
 
-@pytest.mark.parametrize("bad", [
-    lambda: Body("a", -1.0),
-    lambda: Body("a", float("nan")),
-    lambda: Element("e", "a", "ground", -1.0, 0.0),
-    lambda: Element("e", "a", "a", 1.0, 0.0),
-    lambda: LinearModel([Body("a", 1.0)], [Element("e", "a", "nowhere", 1.0, 0.0)]),
-    lambda: LinearModel([Body("a", 1.0), Body("a", 2.0)], []),
-    lambda: make_pulse("half_sine", peak_force=1.0, duration=0.0),
-    lambda: make_pulse("sawtooth", peak_force=1.0, duration=1.0),
-    lambda: Tabulated([0.0, 0.0], [1.0, 2.0]),
-    lambda: simulate(paper_model(), 1.0, 0.0),
-    lambda: simulate(paper_model(), 1.0, 5e-324),
-    lambda: simulate(paper_model(), 1.0, 2.0),
-    lambda: paper_model(k9="1"),
-    lambda: LinearModel([Body("a", 1e-300)], [Element("e", "a", "ground", 1e300, 0.0)]),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda: Body("a", -1.0),
+        lambda: Body("a", float("nan")),
+        lambda: Element("e", "a", "ground", -1.0, 0.0),
+        lambda: Element("e", "a", "a", 1.0, 0.0),
+        lambda: LinearModel([Body("a", 1.0)], [Element("e", "a", "nowhere", 1.0, 0.0)]),
+        lambda: LinearModel([Body("a", 1.0), Body("a", 2.0)], []),
+        lambda: make_pulse("half_sine", peak_force=1.0, duration=0.0),
+        lambda: make_pulse("sawtooth", peak_force=1.0, duration=1.0),
+        lambda: Tabulated([0.0, 0.0], [1.0, 2.0]),
+        lambda: simulate(paper_model(), 1.0, 0.0),
+        lambda: simulate(paper_model(), 1.0, 5e-324),
+        lambda: simulate(paper_model(), 1.0, 2.0),
+        lambda: paper_model(k9="1"),
+        lambda: LinearModel([Body("a", 1e-300)], [Element("e", "a", "ground", 1e300, 0.0)]),
+    ],
+)
 def test_bad_input_raises_value_error(bad):
     with pytest.raises(ValueError):
         bad()
@@ -250,8 +267,13 @@ def test_batch_peaks_of_a_lightly_damped_oscillator_over_many_periods():
             candidates[q] += [(float(t[0]), float(val[0])), (float(t[-1]), float(val[-1]))]
             der = rows[q + 1]
             for i in np.nonzero(np.sign(der[:-1]) * np.sign(der[1:]) < 0)[0]:
-                r = brentq(lambda s, q=q, force=force: float(kinematics(s, force)[q + 1][0]), t[i], t[i + 1],
-                           xtol=1e-15, rtol=4 * np.finfo(float).eps)
+                r = brentq(
+                    lambda s, q=q, force=force: float(kinematics(s, force)[q + 1][0]),
+                    t[i],
+                    t[i + 1],
+                    xtol=1e-15,
+                    rtol=4 * np.finfo(float).eps,
+                )
                 candidates[q].append((r, float(kinematics(r, force)[q][0])))
     for q, quantity in enumerate(("displacement", "velocity", "acceleration")):
         j = bp.channels.index(f"mass.{quantity}")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The compiled kernels against independent truth: 40-digit exponentials, exact similarities."""
 
 from __future__ import annotations
@@ -123,8 +124,9 @@ def test_first_roots_against_numpy_roots():
     roots = np.sort(rng.uniform(0.05, 1.4, 8))
     poly = -np.poly1d(roots, r=True) if len(roots) % 2 == 0 else np.poly1d(roots, r=True)
     ref = min(r for r in np.roots(poly.coeffs).real if 0 < r <= 1 and np.polyval(np.polyder(poly), r) > 0)
-    assert_close_to_scale(_roots_of(poly.coeffs[::-1].tolist(), width=1.0), ref, 1.0, KERNEL,
-                          what="root, of the interval's width")
+    assert_close_to_scale(
+        _roots_of(poly.coeffs[::-1].tolist(), width=1.0), ref, 1.0, KERNEL, what="root, of the interval's width"
+    )
 
 
 def test_leading_sign_looks_past_vanishing_derivatives():

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The solver's layout: every module imports, the module graph is acyclic, files stay small, no service code."""
 
 from __future__ import annotations
@@ -53,8 +54,9 @@ def graph() -> dict[str, set[str]]:
         for target in imported(path):
             parts = target.split(".")
             targets.add(target)
-            targets.update(p for p in (".".join(parts[:k]) for k in range(2, len(parts)))
-                           if not name.startswith(p + "."))
+            targets.update(
+                p for p in (".".join(parts[:k]) for k in range(2, len(parts))) if not name.startswith(p + ".")
+            )
         edges[name] = {t for t in targets if t in MODULES and t != name and t != "solver"}
     return edges
 
@@ -70,7 +72,7 @@ def test_the_module_graph_is_acyclic():
 
     def visit(node: str, path: list[str]) -> None:
         if node in path:
-            cycle = path[path.index(node):] + [node]
+            cycle = path[path.index(node) :] + [node]
             raise AssertionError("import cycle: " + " -> ".join(cycle))
         if node in done:
             return
@@ -105,7 +107,8 @@ def test_long_functions_state_why(path):
         if n_lines > MAX_FUNCTION_LINES or n_args > MAX_ARGUMENTS:
             top = min([d.lineno for d in node.decorator_list] + [node.lineno])
             assert lines[top - 2].strip().startswith("#"), (
-                f"{node.name} ({n_lines} lines, {n_args} arguments) needs a one-line reason above it")
+                f"{node.name} ({n_lines} lines, {n_args} arguments) needs a one-line reason above it"
+            )
 
 
 def kernels(path: Path) -> dict[str, int]:
@@ -143,14 +146,18 @@ def kernel_sources(name: str) -> set[str]:
 def test_numba_caches_are_not_stale(name):
     """numba 0.68 does not invalidate a cached kernel when a kernel it calls from another file changes."""
     path = MODULES[name]
-    caches = [c for k, line in kernels(path).items()
-              for c in (path.parent / "__pycache__").glob(f"{path.stem}.{k}-{line}.*.nbi")]
+    caches = [
+        c
+        for k, line in kernels(path).items()
+        for c in (path.parent / "__pycache__").glob(f"{path.stem}.{k}-{line}.*.nbi")
+    ]
     sources = [MODULES[m] for m in kernel_sources(name)]
     if caches and sources:
         newest = max(sources, key=lambda p: p.stat().st_mtime)
         assert min(c.stat().st_mtime for c in caches) >= newest.stat().st_mtime, (
             f"the numba cache of {name} is older than {newest.relative_to(ROOT.parent)}, whose kernels it calls: "
-            "remove solver/**/__pycache__ and import solver again")
+            "remove solver/**/__pycache__ and import solver again"
+        )
 
 
 @pytest.mark.parametrize("name", sorted(n for n, p in MODULES.items() if "." in n and p.name != "__init__.py"))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """NHTSA test 10146 (2018 Toyota Camry LE, 56 km/h full frontal rigid barrier): severity of channels 093, 094
 and of their mean, pinned, plus physical plausibility bounds.
 
@@ -72,8 +73,14 @@ PINS = {
         "asi": (2.531079688, 0.059),
     },
 }
-CFCS = {"peak_deceleration": 60, "clip3ms_continuous": 180, "clip3ms_cumulative": 180, "hic15": 1000,
-        "hic36": 1000, "asi": 180}
+CFCS = {
+    "peak_deceleration": 60,
+    "clip3ms_continuous": 180,
+    "clip3ms_cumulative": 180,
+    "hic15": 1000,
+    "hic36": 1000,
+    "asi": 180,
+}
 
 
 def read_ev5_header(text: str) -> tuple[float, dict[int, dict[str, object]]]:
@@ -90,8 +97,13 @@ def read_ev5_header(text: str) -> tuple[float, dict[int, dict[str, object]]]:
         if section == "TEST" and speed is None:
             speed = float(f[14])
         elif section == "INSTRUMENTATION":
-            rows[int(f[1])] = {"unit": f[7], "first": int(f[14]), "last": int(f[15]), "interval": float(f[16]) * 1e-6,
-                               "description": f[-1]}
+            rows[int(f[1])] = {
+                "unit": f[7],
+                "first": int(f[14]),
+                "last": int(f[15]),
+                "interval": float(f[16]) * 1e-6,
+                "description": f[-1],
+            }
     assert speed is not None, "no TEST row"
     return speed, rows
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Event solver for crush and contact laws: closed forms, the adaptive cross-check, energy, peaks, validation."""
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ def single(element, m: float, v0: float) -> NonlinearModel:
 # 1. closed forms
 # ---------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("m, v0, fc", [(1000.0, 15.0, 2.0e5), (1500.0, 10.0, 3.3e5), (800.0, 20.0, 1.7e5)])
 def test_rigid_plastic_crush_stops_without_rebound(m, v0, fc):
     res = simulate(single(ElasticPlastic("s", "barrier", "car", curve=((0.0, fc), (1.0, fc))), m, v0), 0.3, 1e-3)
@@ -76,8 +78,9 @@ def test_rigid_plastic_crush_stops_without_rebound(m, v0, fc):
     assert_close_to_scale(res.peaks.plastic_energy["s"], 0.5 * m * v0**2, rel=SINGLE_RUN, what="plastic energy")
 
 
-@pytest.mark.parametrize("m, v0, k, ku", [(1000.0, 15.0, 1.0e6, 4.0e6), (1719.0, 15.86, 7.8e5, 2.9e7),
-                                          (500.0, 8.0, 3.0e5, 3.0e5)])
+@pytest.mark.parametrize(
+    "m, v0, k, ku", [(1000.0, 15.0, 1.0e6, 4.0e6), (1719.0, 15.86, 7.8e5, 2.9e7), (500.0, 8.0, 3.0e5, 3.0e5)]
+)
 def test_linear_loading_stiffer_unloading(m, v0, k, ku):
     el = ElasticPlastic("s", "barrier", "car", stiffness=k, unloading_stiffness=ku)
     res = simulate(single(el, m, v0), 0.3, 1e-3)
@@ -88,16 +91,22 @@ def test_linear_loading_stiffer_unloading(m, v0, k, ku):
     assert_close_to_scale(im.rebound_velocity, v0 * math.sqrt(k / ku), v0, SINGLE_RUN, what="rebound velocity")
     assert_close_to_scale(im.dynamic_crush, crush, rel=SINGLE_RUN, what="dynamic crush")
     assert rel(im.time_of_dynamic_crush, 0.5 * math.pi * math.sqrt(m / k)) <= RTOL
-    assert_close_to_scale(res.peaks.permanent_set["s"], crush * (1 - k / ku) if ku > k else 0.0, crush, SINGLE_RUN,
-                          what="permanent set, of the crush")
+    assert_close_to_scale(
+        res.peaks.permanent_set["s"],
+        crush * (1 - k / ku) if ku > k else 0.0,
+        crush,
+        SINGLE_RUN,
+        what="permanent set, of the crush",
+    )
     t_sep = 0.5 * math.pi * (math.sqrt(m / k) + math.sqrt(m / ku))
     assert rel(im.time_of_separation, t_sep) <= RTOL
     assert [e[1:] for e in res.events] == [("s", "elastic", "unloading"), ("s", "unloading", "open")]
     assert rel(res.events[1][0], t_sep) <= RTOL
 
 
-@pytest.mark.parametrize("m, v0, k, zeta", [(1000.0, 12.0, 2.0e6, 0.2), (300.0, 7.0, 5.0e5, 0.05),
-                                            (1500.0, 16.0, 1.0e6, 0.6)])
+@pytest.mark.parametrize(
+    "m, v0, k, zeta", [(1000.0, 12.0, 2.0e6, 0.2), (300.0, 7.0, 5.0e5, 0.05), (1500.0, 16.0, 1.0e6, 0.6)]
+)
 def test_kelvin_contact_separates_where_the_force_vanishes(m, v0, k, zeta):
     wn = math.sqrt(k / m)
     c = 2 * zeta * wn * m
@@ -119,8 +128,12 @@ def test_kelvin_contact_separates_where_the_force_vanishes(m, v0, k, zeta):
     assert rel(im.time_of_separation, t_sep) <= RTOL
     assert_close_to_scale(im.rebound_velocity, v_reb, v0, SINGLE_RUN, what="rebound velocity")
     assert_close_to_scale(im.coefficient_of_restitution, v_reb / v0, 1.0, SINGLE_RUN, what="restitution")
-    assert_close_to_scale(im.dynamic_crush, v0 / wd * math.exp(-zeta * wn * math.atan2(wd, zeta * wn) / wd)
-                          * math.sin(math.atan2(wd, zeta * wn)), rel=SINGLE_RUN, what="dynamic crush")
+    assert_close_to_scale(
+        im.dynamic_crush,
+        v0 / wd * math.exp(-zeta * wn * math.atan2(wd, zeta * wn) / wd) * math.sin(math.atan2(wd, zeta * wn)),
+        rel=SINGLE_RUN,
+        what="dynamic crush",
+    )
     assert [e[1:] for e in res.events] == [("c", "elastic", "open")]
     # free flight after separation started from the (positive) closed-form deformation at separation
     after = res.t > t_sep
@@ -131,11 +144,14 @@ def test_kelvin_contact_separates_where_the_force_vanishes(m, v0, k, zeta):
     assert all(s == "open" for s in np.array(res.state_names("c"))[after])
 
 
-@pytest.mark.parametrize("m, v0, k, fy, kh", [(1200.0, 14.0, 3.0e6, 2.0e5, 4.0e5), (900.0, 9.0, 5.0e6, 1.5e5, 0.0),
-                                              (1600.0, 18.0, 2.0e6, 3.0e5, 1.0e6)])
+@pytest.mark.parametrize(
+    "m, v0, k, fy, kh",
+    [(1200.0, 14.0, 3.0e6, 2.0e5, 4.0e5), (900.0, 9.0, 5.0e6, 1.5e5, 0.0), (1600.0, 18.0, 2.0e6, 3.0e5, 1.0e6)],
+)
 def test_bilinear_yield_onset_and_crush_by_energy(m, v0, k, fy, kh):
-    el = ElasticPlastic("s", "barrier", "car", stiffness=k, yield_force=fy, hardening_stiffness=kh,
-                        unloading_stiffness=10 * k)
+    el = ElasticPlastic(
+        "s", "barrier", "car", stiffness=k, yield_force=fy, hardening_stiffness=kh, unloading_stiffness=10 * k
+    )
     res = simulate(single(el, m, v0), 0.3, 1e-3)
     assert res.success
     w = math.sqrt(k / m)
@@ -228,8 +244,18 @@ def crash_models(draw):
             fy = k * draw(logu(1e-3, 0.1))
             kh = k * draw(st.floats(0.0, 0.5))
             ku = max(k, kh) * draw(ku_factor)
-            elements.append(ElasticPlastic(name, front, rear, stiffness=k, yield_force=fy, hardening_stiffness=kh,
-                                           unloading_stiffness=ku, damping=c))
+            elements.append(
+                ElasticPlastic(
+                    name,
+                    front,
+                    rear,
+                    stiffness=k,
+                    yield_force=fy,
+                    hardening_stiffness=kh,
+                    unloading_stiffness=ku,
+                    damping=c,
+                )
+            )
         else:
             npts = draw(st.integers(2, 5))
             d = np.cumsum([0.0] + [draw(logu(1e-3, 0.1)) for _ in range(npts - 1)]).tolist()
@@ -237,8 +263,11 @@ def crash_models(draw):
             for j in range(npts - 1):
                 f.append(f[-1] + k * draw(st.floats(0.05 if j == 0 else 0.0, 1.0)) * (d[j + 1] - d[j]))
             ku = float(np.max(np.diff(f) / np.diff(d))) * draw(ku_factor)  # the slopes as the law sees them
-            elements.append(ElasticPlastic(name, front, rear, curve=tuple(zip(d, f, strict=True)),
-                                           unloading_stiffness=ku, damping=c))
+            elements.append(
+                ElasticPlastic(
+                    name, front, rear, curve=tuple(zip(d, f, strict=True)), unloading_stiffness=ku, damping=c
+                )
+            )
     return NonlinearModel(bodies, elements)
 
 
@@ -264,8 +293,10 @@ def adaptive(model, h, end=END, max_step=math.inf, hysteresis=HYSTERESIS, **kw):
     simulate_adaptive takes the hysteresis as ``HYSTERESIS * |guard|`` (the guard's terms in absolute value at
     the phase start); patching its ``HYSTERESIS`` changes only the hysteresis.
     """
-    with mock.patch.object(adaptive_module, "solve_ivp", functools.partial(solve_ivp, max_step=max_step)), \
-            mock.patch.object(adaptive_module, "HYSTERESIS", hysteresis):
+    with (
+        mock.patch.object(adaptive_module, "solve_ivp", functools.partial(solve_ivp, max_step=max_step)),
+        mock.patch.object(adaptive_module, "HYSTERESIS", hysteresis),
+    ):
         return simulate_adaptive(model, end, h, **kw)
 
 
@@ -274,10 +305,20 @@ def adaptive(model, h, end=END, max_step=math.inf, hysteresis=HYSTERESIS, **kw):
 # DOP853 agree on 30.17 ms.
 MISSED_SEPARATION = NonlinearModel(
     [Body("b0", 3.7026089335098784, 0.0, -14.310561151235515), Body("b1", 2.108548929987587, 0.0, -14.310561151235515)],
-    [Element("e0", "barrier", "b0", 50966.954929366315, 6.3555516657030005),
-     ElasticPlastic("e1", "b0", "b1", stiffness=208156.82207576174, yield_force=313.4790530672571,
-                    hardening_stiffness=86567.46717676979, unloading_stiffness=2442057.572328369,
-                    damping=28.325267383387825)])
+    [
+        Element("e0", "barrier", "b0", 50966.954929366315, 6.3555516657030005),
+        ElasticPlastic(
+            "e1",
+            "b0",
+            "b1",
+            stiffness=208156.82207576174,
+            yield_force=313.4790530672571,
+            hardening_stiffness=86567.46717676979,
+            unloading_stiffness=2442057.572328369,
+            damping=28.325267383387825,
+        ),
+    ],
+)
 
 
 def event_time_tolerance(res, t: float, name: str, ex: float, ev: float, hysteresis: float) -> float:
@@ -300,8 +341,11 @@ def event_time_tolerance(res, t: float, name: str, ex: float, ev: float, hystere
     z = ph.z_end
     row = ph.system.guards[max(rows, key=lambda g: ph.system.guards[g] @ z)]  # the one that fired: at zero
     x_peak, v_peak = np.max(np.abs(res.displacement)), np.max(np.abs(res.velocity))
-    shift = (hysteresis * np.abs(row) @ np.abs(z) + np.abs(row[:n]).sum() * ex * x_peak
-             + np.abs(row[n:2 * n]).sum() * ev * v_peak)
+    shift = (
+        hysteresis * np.abs(row) @ np.abs(z)
+        + np.abs(row[:n]).sum() * ex * x_peak
+        + np.abs(row[n : 2 * n]).sum() * ev * v_peak
+    )
     rate = abs(row @ (ph.A @ z))
     return EVENT_DT + (2 * shift / rate if rate > 0 else math.inf)
 
@@ -349,8 +393,13 @@ def test_exact_solver_agrees_with_adaptive_integrator(model, h):
     k = min(ns, ref.t.size)
     for quantity in ("displacement", "velocity"):
         got = getattr(res, quantity)
-        assert_close_to_scale(got[:, :k], getattr(ref, quantity)[:, :k], np.max(np.abs(got)), ADAPTIVE,
-                              what=f"{quantity} against simulate_adaptive up to t = {res.t[k - 1]} s")
+        assert_close_to_scale(
+            got[:, :k],
+            getattr(ref, quantity)[:, :k],
+            np.max(np.abs(got)),
+            ADAPTIVE,
+            what=f"{quantity} against simulate_adaptive up to t = {res.t[k - 1]} s",
+        )
 
 
 # A light body (1 kg) on a stiff-unloading crush element behind which a 30 kg body keeps pushing: at 4.606 ms
@@ -361,16 +410,22 @@ def test_exact_solver_agrees_with_adaptive_integrator(model, h):
 # search interval's guard polynomial was tested.
 SHORT_RELOAD = NonlinearModel(
     [Body("b0", 1.0, 0.0, -10.0), Body("b1", 30.0, 0.0, -10.0)],
-    [ElasticPlastic("e0", "barrier", "b0", curve=((0.0, 0.0), (0.0026, 5100.0), (0.023, 103000.0)),
-                    unloading_stiffness=2.0e7),
-     ElasticPlastic("e1", "b0", "b1", stiffness=9.0e5, yield_force=2800.0, unloading_stiffness=1.7e6)])
+    [
+        ElasticPlastic(
+            "e0", "barrier", "b0", curve=((0.0, 0.0), (0.0026, 5100.0), (0.023, 103000.0)), unloading_stiffness=2.0e7
+        ),
+        ElasticPlastic("e1", "b0", "b1", stiffness=9.0e5, yield_force=2800.0, unloading_stiffness=1.7e6),
+    ],
+)
 
 
 @pytest.mark.parametrize("h", [1e-4, 5e-4])
 def test_events_do_not_depend_on_the_output_grid_short_reload(h):
     fine = simulate(SHORT_RELOAD, 0.01, 1e-6)
     assert [(round(t, 9), e, a, b) for t, e, a, b in fine.events if 4.5e-3 < t < 4.7e-3] == [
-        (0.004606286, "e0", "unloading", "plastic"), (0.004607117, "e0", "plastic", "unloading")]
+        (0.004606286, "e0", "unloading", "plastic"),
+        (0.004607117, "e0", "plastic", "unloading"),
+    ]
     res = simulate(SHORT_RELOAD, 0.01, h)
     assert [e[1:] for e in res.events] == [e[1:] for e in fine.events]
     for (t, *_), (t_fine, *_) in zip(res.events, fine.events, strict=True):
@@ -380,6 +435,7 @@ def test_events_do_not_depend_on_the_output_grid_short_reload(h):
 # ---------------------------------------------------------------------------------------------
 # 3. energy balance
 # ---------------------------------------------------------------------------------------------
+
 
 def check_energy(res, e0: float) -> None:
     en = res.energy
@@ -401,8 +457,9 @@ def test_energy_camry_sdof_plastic_work_is_the_kinetic_energy_not_returned():
     assert_close_to_scale(v_end, res.impact.rebound_velocity, v0, SAME, what="rebound is the final velocity")
     plastic = res.energy.plastic["front_structure"][-1]
     assert_close_to_scale(plastic, e0 - 0.5 * m * v_end**2, e0, ENERGY, what="plastic energy")
-    assert_close_to_scale(res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2, e0, ENERGY,
-                          what="plastic energy metric")
+    assert_close_to_scale(
+        res.peaks.plastic_energy["front_structure"], e0 - 0.5 * m * v_end**2, e0, ENERGY, what="plastic energy metric"
+    )
 
 
 def test_energy_barrier_four_mass():
@@ -427,6 +484,7 @@ def test_energy_random_models(model):
 # 4. peaks between samples
 # ---------------------------------------------------------------------------------------------
 
+
 def test_peaks_do_not_depend_on_the_output_grid():
     model = barrier_four_mass()
     coarse, fine = simulate(model, 0.12, 1e-4), simulate(model, 0.12, 2.5e-5)
@@ -447,6 +505,7 @@ def test_peaks_do_not_depend_on_the_output_grid():
 # 5. a linear model through the event solver
 # ---------------------------------------------------------------------------------------------
 
+
 def test_linear_model_through_the_event_solver_matches_the_linear_solver():
     lin = paper_model()
     a = simulate(lin, 2.0, 1e-3)
@@ -464,8 +523,10 @@ def test_linear_model_through_the_event_solver_matches_the_linear_solver():
 CAR = [Body("car", 1000.0, 0.0, -10.0)]
 INVALID = {  # case: (construction, message)
     "unknown body": (lambda: NonlinearModel(CAR, [Element("s", "barrier", "truck", 1e6, 0.0)]), "unknown body"),
-    "unknown body (crush)": (lambda: NonlinearModel(CAR, [ElasticPlastic("s", "truck", "car", stiffness=1e6)]),
-                             "unknown body"),
+    "unknown body (crush)": (
+        lambda: NonlinearModel(CAR, [ElasticPlastic("s", "truck", "car", stiffness=1e6)]),
+        "unknown body",
+    ),
     "unknown body (contact)": (lambda: NonlinearModel(CAR, [Contact("c", "car", "trailer", 1e6)]), "unknown body"),
     "barrier as rear": (lambda: ElasticPlastic("s", "car", "barrier", stiffness=1e6), "barrier may only be the front"),
     "barrier as rear (contact)": (lambda: Contact("c", "car", "barrier", 1e6), "barrier may only be the front"),
@@ -473,17 +534,26 @@ INVALID = {  # case: (construction, message)
     "ground as front": (lambda: ElasticPlastic("s", "ground", "car", stiffness=1e6), "ground may only be the rear"),
     "ground as front (contact)": (lambda: Contact("c", "ground", "car", 1e6), "ground may only be the rear"),
     "curve not from 0": (lambda: ElasticPlastic("s", "barrier", "car", curve=((0.01, 0.0), (0.1, 1e4))), "start at 0"),
-    "unloading below loading": (lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, unloading_stiffness=5e5),
-                                "unloading_stiffness must be >= every loading slope"),
-    "unloading below hardening": (lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, yield_force=1e4,
-                                                         hardening_stiffness=2e6, unloading_stiffness=1.5e6),
-                                  "unloading_stiffness must be >= every loading slope"),
-    "unloading below a curve slope": (lambda: ElasticPlastic("s", "barrier", "car",
-                                                             curve=((0.0, 0.0), (0.01, 1e4), (0.02, 5e4)),
-                                                             unloading_stiffness=3e6),
-                                      "unloading_stiffness must be >= every loading slope"),
-    "rigid onset, finite unloading": (lambda: ElasticPlastic("s", "barrier", "car", curve=((0.0, 1e4), (0.1, 1e4)),
-                                                             unloading_stiffness=1e7), "rigid onset"),
+    "unloading below loading": (
+        lambda: ElasticPlastic("s", "barrier", "car", stiffness=1e6, unloading_stiffness=5e5),
+        "unloading_stiffness must be >= every loading slope",
+    ),
+    "unloading below hardening": (
+        lambda: ElasticPlastic(
+            "s", "barrier", "car", stiffness=1e6, yield_force=1e4, hardening_stiffness=2e6, unloading_stiffness=1.5e6
+        ),
+        "unloading_stiffness must be >= every loading slope",
+    ),
+    "unloading below a curve slope": (
+        lambda: ElasticPlastic(
+            "s", "barrier", "car", curve=((0.0, 0.0), (0.01, 1e4), (0.02, 5e4)), unloading_stiffness=3e6
+        ),
+        "unloading_stiffness must be >= every loading slope",
+    ),
+    "rigid onset, finite unloading": (
+        lambda: ElasticPlastic("s", "barrier", "car", curve=((0.0, 1e4), (0.1, 1e4)), unloading_stiffness=1e7),
+        "rigid onset",
+    ),
 }
 
 
@@ -498,12 +568,16 @@ def test_invalid_models_raise_value_error(case):
 # regressions found by review
 # ---------------------------------------------------------------------------------------------
 
+
 def test_separation_is_after_the_crush_when_a_light_front_body_bounces():
     # a 1 kg bumper on a stiff wall contact bounces off at 1 ms while the 1000 kg chassis still approaches
     model = NonlinearModel(
         [Body("bumper", 1.0, 0.0, -10.0), Body("chassis", 1000.0, 0.0, -10.0)],
-        [Contact("wall", "barrier", "bumper", stiffness=1e7),
-         ElasticPlastic("rail", "bumper", "chassis", stiffness=1e5, yield_force=2e5, unloading_stiffness=1e6)])
+        [
+            Contact("wall", "barrier", "bumper", stiffness=1e7),
+            ElasticPlastic("rail", "bumper", "chassis", stiffness=1e5, yield_force=2e5, unloading_stiffness=1e6),
+        ],
+    )
     res = simulate(model, 0.2, 1e-4)
     im = res.impact
     assert any(e[1:] == ("wall", "elastic", "open") and e[0] < 0.02 for e in res.events)  # the early bounce
@@ -512,21 +586,29 @@ def test_separation_is_after_the_crush_when_a_light_front_body_bounces():
 
 
 def test_permanent_set_of_an_element_still_crushing_at_the_end():
-    e = ElasticPlastic("crush", "barrier", "car", stiffness=1e6, yield_force=5e4, hardening_stiffness=1e5,
-                       unloading_stiffness=1e7)
+    e = ElasticPlastic(
+        "crush", "barrier", "car", stiffness=1e6, yield_force=5e4, hardening_stiffness=1e5, unloading_stiffness=1e7
+    )
     res = simulate(NonlinearModel([Body("car", 1000.0, 0.0, -10.0)], [e]), 0.03, 1e-4)
     assert res.state_names("crush")[-1] == "plastic"
     d_end = float(res.deformation[0, -1])
-    assert_close_to_scale(res.peaks.permanent_set["crush"], d_end - e.backbone(d_end) / e.unloading_stiffness,
-                          d_end, SAME, what="permanent set from the final state")
+    assert_close_to_scale(
+        res.peaks.permanent_set["crush"],
+        d_end - e.backbone(d_end) / e.unloading_stiffness,
+        d_end,
+        SAME,
+        what="permanent set from the final state",
+    )
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
 def test_very_stiff_light_bodies_stay_finite():
     # k = 1e11 N/m on 1 g: omega = 1e7 rad/s; the Taylor terms are stored scaled, so nothing overflows
     k = 1e11
-    model = NonlinearModel([Body("car", 1.0, 0.0, 0.0), Body("a", 1e-3, 0.0, 1.0)],
-                           [Element("link", "car", "a", k, 0.0), Contact("wall", "barrier", "car", 1e6, gap=50.0)])
+    model = NonlinearModel(
+        [Body("car", 1.0, 0.0, 0.0), Body("a", 1e-3, 0.0, 1.0)],
+        [Element("link", "car", "a", k, 0.0), Contact("wall", "barrier", "car", 1e6, gap=50.0)],
+    )
     res = simulate(model, 0.005, 1e-4)
     assert res.success
     mu = 1e-3 / (1.0 + 1e-3)

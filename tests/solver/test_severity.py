@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """Crash-severity metrics against hand-derived closed forms and computations independent of the implementation.
 
 Every expected value below is derived in the comments and computed here from its formula (or by an
@@ -35,8 +36,14 @@ from solver import (
 from ..accuracy import PULSE, SAME, assert_close_to_scale, assert_not_above, assert_not_below
 
 # every filter off: the metrics are then exact functionals of the piecewise-linear interpolant
-RAW = {"cfc": None, "integration_cfc": None, "clip_cfc": None, "hic_cfc": None, "asi_cfc": None,
-       "asi_method": "en1317-1998"}
+RAW = {
+    "cfc": None,
+    "integration_cfc": None,
+    "clip_cfc": None,
+    "hic_cfc": None,
+    "asi_cfc": None,
+    "asi_method": "en1317-1998",
+}
 
 
 # ------------------------------------------------------------------------------ independent helpers
@@ -87,8 +94,8 @@ def hic_dense(t, a_g, window, m=32):
     cf = C(tf)
     best = 0.0
     for i in range(tf.size - 1):
-        L = tf[i + 1:] - tf[i]
-        integ = cf[i + 1:] - cf[i]
+        L = tf[i + 1 :] - tf[i]
+        integ = cf[i + 1 :] - cf[i]
         ok = (L <= window) & (integ > 0)
         if ok.any():
             best = max(best, float(np.max(integ[ok] ** 2.5 / L[ok] ** 1.5)))
@@ -151,6 +158,7 @@ def trapezoid_hic(A, T, h):
     By symmetry the optimal window is [-u, T + u] with u in [0, h]: I = A T + 2 A (u - u^2 / (2 h)),
     L = T + 2 u, and the end condition a(t1) L = 0.6 I with a(t1) = A (1 - u / h).
     """
+
     def cond(u):
         return A * (1 - u / h) * (T + 2 * u) - 0.6 * (A * T + 2 * A * (u - u * u / (2 * h)))
 
@@ -191,12 +199,17 @@ def brute_force_max(fun, lo, hi, capped_window=None):
         with np.errstate(all="ignore"):
             vals = np.where(t2 > t1, fun(t1, t2), -np.inf)
         i, j = np.unravel_index(np.argmax(vals), vals.shape)
-        res = optimize.minimize(lambda p: -fun(p[0], p[1]) if p[1] > p[0] else 0.0, [g[i], g[j]],
-                                method="Nelder-Mead", options={"xatol": 1e-13, "fatol": 1e-13, "maxiter": 4000})
+        res = optimize.minimize(
+            lambda p: -fun(p[0], p[1]) if p[1] > p[0] else 0.0,
+            [g[i], g[j]],
+            method="Nelder-Mead",
+            options={"xatol": 1e-13, "fatol": 1e-13, "maxiter": 4000},
+        )
         return -res.fun, res.x[1] - res.x[0]
     w = capped_window
-    res = optimize.minimize_scalar(lambda s: -fun(s, s + w), bounds=(lo, hi - w), method="bounded",
-                                   options={"xatol": 1e-13})
+    res = optimize.minimize_scalar(
+        lambda s: -fun(s, s + w), bounds=(lo, hi - w), method="bounded", options={"xatol": 1e-13}
+    )
     return -res.fun, w
 
 
@@ -352,9 +365,25 @@ def test_hic_rejects_rounding_artefacts_of_near_empty_windows():
     # found by hypothesis: a near-empty window at the 1e-93 sample had an integral and a length that cancelled
     # differently (mean ~1e40 g, HIC 6.8e101). The answer must not depend on where the record starts.
     t = np.array([-2.6855463228915103e-33, 2e-4, *(3.2e-3 + 2e-4 * np.arange(13))])
-    a = np.array([-2.6855463228915103e-33, -4.5615911387338812, 3e-3, 20.0, 58.557701510886517,
-                  -1.0791087592999118e-93, 6.1814000725523428, -25.874925363068026, 96.810832644210222,
-                  2.0364481480969943, 7.6383067092781474, 1e-12, 4.0, -2.6687270368436984, 145.48328247282095])
+    a = np.array(
+        [
+            -2.6855463228915103e-33,
+            -4.5615911387338812,
+            3e-3,
+            20.0,
+            58.557701510886517,
+            -1.0791087592999118e-93,
+            6.1814000725523428,
+            -25.874925363068026,
+            96.810832644210222,
+            2.0364481480969943,
+            7.6383067092781474,
+            1e-12,
+            4.0,
+            -2.6687270368436984,
+            145.48328247282095,
+        ]
+    )
     r = hic(t, a, window=0.015)
     assert_close_to_scale(r.value, hic(t + 0.05, a, window=0.015).value, rel=PULSE, what="shifted")
     assert r.value <= np.max(np.abs(a)) ** 2.5 * 0.015
@@ -525,8 +554,13 @@ def test_a_pulse_that_never_stops_the_car():
     t = np.linspace(-0.01, 0.1, 1101)
     r = severity(t, np.where(t >= 0, -50.0, 0.0), impact_speed=15.0, **RAW)  # 50 m/s^2 for 0.1 s: 5 of 15 m/s
     assert_close_to_scale(r["delta_v"].value, 5.0, 15.0, PULSE, what="delta-v, of the impact speed")
-    for name in ("time_of_zero_velocity", "dynamic_crush", "rebound_velocity", "coefficient_of_restitution",
-                 "equivalent_square_wave"):
+    for name in (
+        "time_of_zero_velocity",
+        "dynamic_crush",
+        "rebound_velocity",
+        "coefficient_of_restitution",
+        "equivalent_square_wave",
+    ):
         assert r[name].value is None, name
 
 
@@ -608,8 +642,12 @@ def test_asi_1998_moving_average_closed_forms():
     T = 0.03
     t = np.concatenate(([-0.01], np.linspace(0.0, T, 20001), [0.3]))
     r = acceleration_severity_index(t, -D * np.sin(math.pi * np.clip(t, 0.0, T) / T), average=delta)
-    assert_close_to_scale(r.value, 2 * D * T / math.pi / delta / ASI_LIMITS["x"], rel=1e-7,
-                          what="ASI of the sampled sine (the interpolant's error)")
+    assert_close_to_scale(
+        r.value,
+        2 * D * T / math.pi / delta / ASI_LIMITS["x"],
+        rel=1e-7,
+        what="ASI of the sampled sine (the interpolant's error)",
+    )
 
 
 @pytest.mark.parametrize("constants", sorted(CORNER_CONSTANTS))
@@ -657,10 +695,26 @@ def spiky_pulse():
 def test_each_metric_records_and_uses_its_cfc():
     t, a, dt = spiky_pulse()
     r = severity(t, a, impact_speed=13.0)
-    expected = {"peak_deceleration": 60, "clip3ms_continuous": 180, "clip3ms_cumulative": 180, "hic15": 1000,
-                "hic36": 1000, "asi": 180}
-    expected |= dict.fromkeys(("delta_v", "time_of_zero_velocity", "dynamic_crush", "rebound_velocity",
-                               "coefficient_of_restitution", "equivalent_square_wave", "olc"), 180)
+    expected = {
+        "peak_deceleration": 60,
+        "clip3ms_continuous": 180,
+        "clip3ms_cumulative": 180,
+        "hic15": 1000,
+        "hic36": 1000,
+        "asi": 180,
+    }
+    expected |= dict.fromkeys(
+        (
+            "delta_v",
+            "time_of_zero_velocity",
+            "dynamic_crush",
+            "rebound_velocity",
+            "coefficient_of_restitution",
+            "equivalent_square_wave",
+            "olc",
+        ),
+        180,
+    )
     assert {k: m.cfc for k, m in r.metrics.items()} == expected
     after = t >= 0
     for cfc in (60, 600):
@@ -702,10 +756,21 @@ def test_severity_result_structure():
     assert set(d) == {"impact_speed", "constants", "metrics"}
     assert d["impact_speed"] == 13.0 and d["constants"] == "iso6487"
     assert list(d["metrics"]) == list(SEVERITY_KEYS)
-    units = {"peak_deceleration": "m/s^2", "delta_v": "m/s", "time_of_zero_velocity": "s", "dynamic_crush": "m",
-             "rebound_velocity": "m/s", "coefficient_of_restitution": "1", "equivalent_square_wave": "m/s^2",
-             "olc": "m/s^2", "clip3ms_continuous": "m/s^2", "clip3ms_cumulative": "m/s^2", "hic15": "1",
-             "hic36": "1", "asi": "1"}
+    units = {
+        "peak_deceleration": "m/s^2",
+        "delta_v": "m/s",
+        "time_of_zero_velocity": "s",
+        "dynamic_crush": "m",
+        "rebound_velocity": "m/s",
+        "coefficient_of_restitution": "1",
+        "equivalent_square_wave": "m/s^2",
+        "olc": "m/s^2",
+        "clip3ms_continuous": "m/s^2",
+        "clip3ms_cumulative": "m/s^2",
+        "hic15": "1",
+        "hic36": "1",
+        "asi": "1",
+    }
     for name, m in d["metrics"].items():
         assert set(m) == {"name", "value", "unit", "cfc", "time", "extra"}
         assert m["name"] == name and m["unit"] == units[name]
@@ -727,29 +792,35 @@ GOOD_T = [-0.001, 0.0, 0.001, 0.002, 0.003, 0.004]
 GOOD_A = [0.0, -1.0, -2.0, -2.0, -1.0, 0.0]
 
 
-@pytest.mark.parametrize(("t", "a", "match"), [
-    ([-0.001, 0.0, 0.002, 0.001, 0.003, 0.004], GOOD_A, "non-decreasing"),
-    (GOOD_T, [0.0, -1.0, math.nan, -2.0, -1.0, 0.0], "finite"),
-    (GOOD_T, [0.0, -1.0, math.inf, -2.0, -1.0, 0.0], "finite"),
-    (GOOD_T, GOOD_A[:-1], "same length"),
-    ([0.0], [1.0], "at least 2"),
-    ([-0.001, 0.0, 0.001, 0.002], [0.0, -1.0, -1.0, 0.0], "3 ms"),
-    ([0.001, 0.002, 0.003, 0.004, 0.005], [0.0] * 5, "t = 0"),
-])
+@pytest.mark.parametrize(
+    ("t", "a", "match"),
+    [
+        ([-0.001, 0.0, 0.002, 0.001, 0.003, 0.004], GOOD_A, "non-decreasing"),
+        (GOOD_T, [0.0, -1.0, math.nan, -2.0, -1.0, 0.0], "finite"),
+        (GOOD_T, [0.0, -1.0, math.inf, -2.0, -1.0, 0.0], "finite"),
+        (GOOD_T, GOOD_A[:-1], "same length"),
+        ([0.0], [1.0], "at least 2"),
+        ([-0.001, 0.0, 0.001, 0.002], [0.0, -1.0, -1.0, 0.0], "3 ms"),
+        ([0.001, 0.002, 0.003, 0.004, 0.005], [0.0] * 5, "t = 0"),
+    ],
+)
 def test_bad_input_raises_value_error(t, a, match):
     with pytest.raises(ValueError, match=match):
         severity(t, a, impact_speed=1.0, **RAW)
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    ({"impact_speed": -1.0}, "impact_speed"),
-    ({"impact_speed": math.nan}, "impact_speed"),
-    ({"impact_speed": 1.0, "cfc": 6000}, "Nyquist"),
-    ({"impact_speed": 1.0, "cfc": -60}, "cfc"),
-    ({"impact_speed": 1.0, "constants": "sae"}, "constants"),
-    ({"impact_speed": 1.0, "padding": "wrap"}, "padding"),
-    ({"impact_speed": 1.0, "asi_method": "en1317-2020"}, "asi_method"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"impact_speed": -1.0}, "impact_speed"),
+        ({"impact_speed": math.nan}, "impact_speed"),
+        ({"impact_speed": 1.0, "cfc": 6000}, "Nyquist"),
+        ({"impact_speed": 1.0, "cfc": -60}, "cfc"),
+        ({"impact_speed": 1.0, "constants": "sae"}, "constants"),
+        ({"impact_speed": 1.0, "padding": "wrap"}, "padding"),
+        ({"impact_speed": 1.0, "asi_method": "en1317-2020"}, "asi_method"),
+    ],
+)
 def test_bad_options_raise_value_error(kwargs, match):
     t = np.arange(-10, 100) * 1e-4
     with pytest.raises(ValueError, match=match):
@@ -763,18 +834,21 @@ def test_filtering_needs_a_uniform_grid():
     severity(t, np.zeros(t.size), impact_speed=1.0, **RAW)  # unfiltered, any grid
 
 
-@pytest.mark.parametrize(("fn", "args", "kwargs"), [
-    (hic, ([0.0, 0.002, 0.001], [1.0, 2.0, 3.0]), {}),
-    (hic, ([0.0, 0.001], [1.0, math.nan]), {}),
-    (hic, ([0.0, 0.001, 0.002], [1.0, 2.0]), {}),
-    (hic, ([0.0, 0.001], [1.0, 2.0]), {"window": 0.0}),
-    (hic_reference, ([0.0, 0.002, 0.001], [1.0, 2.0, 3.0]), {}),
-    (clip, ([0.0, 0.001, 0.002], [1.0, 2.0, 3.0]), {}),  # shorter than 3 ms
-    (clip, ([0.0, 0.01], [1.0, 2.0]), {"duration": -1.0}),
-    (acceleration_severity_index, ([0.0, 0.01], [1.0, 2.0]), {}),  # shorter than 50 ms
-    (acceleration_severity_index, ([0.0, 0.1], [1.0, 2.0]), {"limit": 0.0}),
-    (occupant_load_criterion, ([0.0, 0.1], [1.0, 0.0], [0.0]), {"v0": 1.0}),
-])
+@pytest.mark.parametrize(
+    ("fn", "args", "kwargs"),
+    [
+        (hic, ([0.0, 0.002, 0.001], [1.0, 2.0, 3.0]), {}),
+        (hic, ([0.0, 0.001], [1.0, math.nan]), {}),
+        (hic, ([0.0, 0.001, 0.002], [1.0, 2.0]), {}),
+        (hic, ([0.0, 0.001], [1.0, 2.0]), {"window": 0.0}),
+        (hic_reference, ([0.0, 0.002, 0.001], [1.0, 2.0, 3.0]), {}),
+        (clip, ([0.0, 0.001, 0.002], [1.0, 2.0, 3.0]), {}),  # shorter than 3 ms
+        (clip, ([0.0, 0.01], [1.0, 2.0]), {"duration": -1.0}),
+        (acceleration_severity_index, ([0.0, 0.01], [1.0, 2.0]), {}),  # shorter than 50 ms
+        (acceleration_severity_index, ([0.0, 0.1], [1.0, 2.0]), {"limit": 0.0}),
+        (occupant_load_criterion, ([0.0, 0.1], [1.0, 0.0], [0.0]), {"v0": 1.0}),
+    ],
+)
 def test_bad_input_to_each_metric_raises_value_error(fn, args, kwargs):
     with pytest.raises(ValueError):
         fn(*args, **kwargs)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """CFC filtering against the SAE J211-1 / ISO 6487 definition, bias removal, time zero and exact integration."""
 
 from __future__ import annotations
@@ -22,8 +23,12 @@ from ..accuracy import PULSE, SAME, assert_close_to_scale
 
 CONSTANTS = sorted(CORNER_CONSTANTS)
 # J211-1 / ISO 6487 frequency-response corridor per class: F_H = CFC, F_N, and the stop-band floor g [dB]
-CORRIDOR = {60: (60.0, 100.0, -30.0), 180: (180.0, 300.0, -30.0), 600: (600.0, 1000.0, -40.0),
-            1000: (1000.0, 1650.0, -40.0)}
+CORRIDOR = {
+    60: (60.0, 100.0, -30.0),
+    180: (180.0, 300.0, -30.0),
+    600: (600.0, 1000.0, -40.0),
+    1000: (1000.0, 1650.0, -40.0),
+}
 RATES = (1e-5, 1e-4)  # 100 kHz and the NHTSA 10 kHz
 
 
@@ -157,19 +162,26 @@ def test_pad_time_is_clipped_to_the_record():
     x = np.linspace(0.0, 1.0, 20)
     y = cfc_filter(x, 1e-4, 60, pad_time=1.0)
     assert y.shape == x.shape and np.all(np.isfinite(y))
-    assert_close_to_scale(cfc_filter(x, 1e-4, 60, pad_time=0.0), cfc_filter(x, 1e-4, 60, pad_time=1e-4), rel=SAME,
-                          what="no padding is one sample's")
+    assert_close_to_scale(
+        cfc_filter(x, 1e-4, 60, pad_time=0.0),
+        cfc_filter(x, 1e-4, 60, pad_time=1e-4),
+        rel=SAME,
+        what="no padding is one sample's",
+    )
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [
-    ({"cfc": 1000, "dt": 1e-3}, "dt"),
-    ({"cfc": 600, "dt": 1e-3}, "cfc"),
-    ({"cfc": 0, "dt": 1e-4}, "cfc"),
-    ({"cfc": -60, "dt": 1e-4}, "cfc"),
-    ({"cfc": float("nan"), "dt": 1e-4}, "cfc"),
-    ({"cfc": 60, "dt": 0.0}, "dt"),
-    ({"cfc": 60, "dt": 1e-4, "constants": "sae"}, "constants"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"cfc": 1000, "dt": 1e-3}, "dt"),
+        ({"cfc": 600, "dt": 1e-3}, "cfc"),
+        ({"cfc": 0, "dt": 1e-4}, "cfc"),
+        ({"cfc": -60, "dt": 1e-4}, "cfc"),
+        ({"cfc": float("nan"), "dt": 1e-4}, "cfc"),
+        ({"cfc": 60, "dt": 0.0}, "dt"),
+        ({"cfc": 60, "dt": 1e-4, "constants": "sae"}, "constants"),
+    ],
+)
 def test_invalid_filter_arguments(kwargs, name):
     with pytest.raises(ValueError, match=name):
         cfc_coefficients(**kwargs)
@@ -255,8 +267,9 @@ def triangle_exact(t, v0, amp, tp, dur):
     x2 = xp + vp * q - amp * (q**2 / 2 - q**3 / (6 * m))
     tail = np.maximum(t - dur, 0)
     vend = vp - amp * m / 2
-    return np.where(t <= tp, v, np.where(t <= dur, v2, vend)), np.where(t <= tp, x, np.where(t <= dur, x2,
-                                                                        x2 + vend * tail))
+    return np.where(t <= tp, v, np.where(t <= dur, v2, vend)), np.where(
+        t <= tp, x, np.where(t <= dur, x2, x2 + vend * tail)
+    )
 
 
 def test_integrate_is_exact_for_piecewise_linear_pulses():

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """The scenario a calibration fits: its base document, the body compared with the pulse, the parameters."""
 
 from __future__ import annotations
@@ -16,9 +17,19 @@ from .schemas import CalibrationRequest
 
 def err(pointer: str, detail: str, code: str, **extra: Any) -> InvalidScenario:
     """A 422 naming one field of the request."""
-    return InvalidScenario(detail, errors=[{"source": "body", "pointer": pointer,
-                                            "field": pointer.strip("/").replace("/", "."), "detail": detail,
-                                            "code": code, **extra}])
+    return InvalidScenario(
+        detail,
+        errors=[
+            {
+                "source": "body",
+                "pointer": pointer,
+                "field": pointer.strip("/").replace("/", "."),
+                "detail": detail,
+                "code": code,
+                **extra,
+            }
+        ],
+    )
 
 
 def base_document(req: CalibrationRequest, impact_speed: float) -> dict[str, Any]:
@@ -42,8 +53,10 @@ def body_of(req: CalibrationRequest, scenario: Scenario) -> str:
 
 def start_values(req: CalibrationRequest, doc: dict[str, Any], params: list[Parameter]) -> list[float]:
     """Each parameter's start: the request's ``initial``, else the scenario's value clipped to the bounds."""
-    return [p.initial if p.initial is not None else float(np.clip(value_of(doc, q), p.lower, p.upper))
-            for p, q in zip(req.parameters, params, strict=True)]
+    return [
+        p.initial if p.initial is not None else float(np.clip(value_of(doc, q), p.lower, p.upper))
+        for p, q in zip(req.parameters, params, strict=True)
+    ]
 
 
 def fitted_parameters(req: CalibrationRequest, scenario: Scenario) -> list[Parameter]:
@@ -58,7 +71,10 @@ def fitted_parameters(req: CalibrationRequest, scenario: Scenario) -> list[Param
         for label in ("lower", "upper", "initial"):
             v = getattr(p, label)
             if v is not None and not q.bounds.contains(v):
-                raise err(f"/parameters/{i}/{label}", f"{p.path} = {v:g} is outside its range "
-                           f"[{q.bounds.lower:g}, {q.bounds.upper:g}] {q.unit}", "out_of_range")
+                raise err(
+                    f"/parameters/{i}/{label}",
+                    f"{p.path} = {v:g} is outside its range [{q.bounds.lower:g}, {q.bounds.upper:g}] {q.unit}",
+                    "out_of_range",
+                )
         out.append(q)
     return out

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: BSD-3-Clause
 """CSV of sampled channels: a header row ``time,<channel>,...`` and one row per sample."""
 
 from __future__ import annotations
