@@ -89,6 +89,8 @@ def create_app(
         description="Post a crash scenario (SI units), get time histories, peak and energy metrics. The solver is "
         "exact for linear lumped models; see docs/model.md for the model and the paper's typos.",
         lifespan=lifespan,
+        # no OpenTelemetry exporter is configured: its spans per operation cost a third of a request
+        telemetry={"tracing": False, "metrics": False, "logs": False, "operation_spans": False},
     )
     add_exception_handlers(app)
     for module in (simulations, pulses, calibrations, studies, presets, analysis, health):

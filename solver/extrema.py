@@ -146,43 +146,81 @@ def _refine(
     return t0 + tau, np.einsum("ki,ik->k", C[rows], zz)
 
 
-def _refine_taylor(A: Array, C: Array, z: Array, width: Array, t0: Array) -> tuple[Array, Array]:
+@njit(types.float64(F1, types.int64, types.float64), cache=True, nogil=True, error_model="numpy", inline="always")
+def _horner(c: Array, n: int, x: float) -> float:  # pragma: no cover - compiled
+    """``sum_j c[j] x^j`` over ``j < n``."""
+    out = 0.0
+    for j in range(n - 1, -1, -1):
+        out = out * x + c[j]
+    return out
+
+
+@njit(types.void(F2, F2, F2, F1, F1, types.int64, F1, F1), cache=True, nogil=True, error_model="numpy")
+def taylor_refine(
+    A: Array, C: Array, Z: Array, width: Array, t0: Array, p: int, t_out: Array, v_out: Array
+) -> None:  # pragma: no cover - compiled
+    """Per bracket k: the maximum of ``C[k] @ z(t0[k] + tau)``, tau in ``[0, width[k]]``, where ``z(t0[k]) = Z[k]``,
+    by safeguarded Newton on the degree-``p`` Taylor polynomial ``sum_j C[k] A^j z tau^j / j!``."""
+    na = A.shape[0]
+    cy = np.empty(p + 1)
+    cg = np.empty(p)
+    cdg = np.empty(max(p - 1, 1))
+    w = np.empty(na)
+    nxt = np.empty(na)
+    for k in range(Z.shape[0]):
+        w[:] = Z[k]
+        cy[0] = np.dot(C[k], w)
+        for j in range(1, p + 1):
+            for i in range(na):
+                acc = 0.0
+                for m in range(na):
+                    acc += A[i, m] * w[m]
+                nxt[i] = acc / j
+            w[:] = nxt
+            cy[j] = np.dot(C[k], w)
+        for j in range(p):
+            cg[j] = (j + 1) * cy[j + 1]
+        for j in range(p - 1):
+            cdg[j] = (j + 1) * cg[j + 1]
+        lo, hi = 0.0, width[k]
+        g_lo, g_hi = cg[0], _horner(cg, p, width[k])
+        tau = width[k] * g_lo / (g_lo - g_hi)
+        tau = min(max(tau, 0.0), width[k]) if math.isfinite(tau) else 0.5 * width[k]
+        for _ in range(60):
+            g, dg = _horner(cg, p, tau), _horner(cdg, p - 1, tau)
+            if g > 0:
+                lo = tau
+            else:
+                hi = tau
+            step = 0.0 if g == 0 else g / dg
+            conv = abs(step) <= 1e-13 * max(1.0, abs(t0[k] + tau))
+            new = tau - step
+            tau = 0.5 * (lo + hi) if not conv and not (math.isfinite(new) and lo < new < hi) else new
+            if conv or hi - lo <= 1e-15 * max(1.0, abs(t0[k])):
+                break
+        t_out[k] = t0[k] + tau
+        v_out[k] = _horner(cy, p + 1, tau)
+
+
+def _refine_taylor(A: Array, C: Array, z: Array, width: Array, t0: Array, rho: float) -> tuple[Array, Array]:
     """Extremum of ``C[k] @ z(t0[k] + tau)`` in ``[0, width[k]]`` from the exact Taylor series of the state.
 
-    ``d^j z / dt^j = A^j z``; with ``rho(A) * width <= TAYLOR_RADIUS`` the degree-34 series is exact to
-    far below rounding, so Newton runs on a polynomial.
+    ``d^j z / dt^j = A^j z``; with ``rho(A) * width <= TAYLOR_RADIUS`` the series to :func:`taylor_degree` is
+    exact to far below rounding, so Newton runs on a polynomial.
     """
-    p = TAYLOR_DEGREE
-    K = np.empty((p + 1,) + z.shape)
-    K[0] = z
-    for j in range(1, p + 1):
-        K[j] = A @ K[j - 1]
-    fact = np.cumprod(np.concatenate([[1.0], np.arange(1.0, p + 1)]))
-    cy = np.einsum("kn,jnk->kj", C, K) / fact[None, :]  # y(tau) = sum_j cy[:, j] tau^j
-    jj = np.arange(p + 1, dtype=float)
-    cg = cy[:, 1:] * jj[1:]  # y'(tau)
-    cdg = cg[:, 1:] * jj[1:-1]  # y''(tau)
-    lo, hi = np.zeros_like(width), width.copy()
-    g_lo = cg[:, 0]
-    g_hi = np.sum(cg * width[:, None] ** jj[None, :-1], axis=1)
-    with np.errstate(all="ignore"):
-        tau = width * g_lo / (g_lo - g_hi)
-    tau = np.where(np.isfinite(tau), np.clip(tau, 0.0, width), 0.5 * width)
-    for _ in range(60):
-        pw = tau[:, None] ** jj[None, :-1]
-        g = np.sum(cg * pw, axis=1)
-        dg = np.sum(cdg * pw[:, :-1], axis=1)
-        lo = np.where(g > 0, tau, lo)
-        hi = np.where(g > 0, hi, tau)
-        with np.errstate(all="ignore"):
-            step = np.where(g == 0, 0.0, g / dg)
-        conv = np.abs(step) <= 1e-13 * np.maximum(1.0, np.abs(t0 + tau))
-        new = tau - step
-        bad = ~conv & (~np.isfinite(new) | (new <= lo) | (new >= hi))
-        tau = np.where(bad, 0.5 * (lo + hi), new)
-        if np.all(conv | (hi - lo <= 1e-15 * np.maximum(1.0, np.abs(t0)))):
-            break
-    return t0 + tau, np.sum(cy * tau[:, None] ** jj[None, :], axis=1)
+    p = taylor_degree(rho * float(np.max(width))) + 2
+    t_out, v_out = np.empty(width.size), np.empty(width.size)
+    taylor_refine(
+        np.ascontiguousarray(A, dtype=float),
+        np.ascontiguousarray(C, dtype=float),
+        np.ascontiguousarray(z.T, dtype=float),
+        np.ascontiguousarray(width, dtype=float),
+        np.ascontiguousarray(t0, dtype=float),
+        p,
+        t_out,
+        v_out,
+    )
+    return t_out, v_out
 
 
 _FIRST_STEP = 16  # uniform sub-intervals of a piece's first search step
@@ -306,7 +344,7 @@ def extrema_of(
             continue
         pc = pieces[pi]
         if rho[pi] * float(np.max(dt[cols])) <= TAYLOR_RADIUS:
-            t_ref, v_ref = _refine_taylor(pc.A, sgn * C[rows], S[:, cols], dt[cols], ts[cols])
+            t_ref, v_ref = _refine_taylor(pc.A, sgn * C[rows], S[:, cols], dt[cols], ts[cols], rho[pi])
         else:
             t_ref, v_ref = _refine(pc.A, sgn * C, rows, S[:, cols], np.zeros(rows.size), dt[cols], ts[cols])
         order = np.lexsort((v_ref, rows))  # by row, then value: the last of each row is its best

@@ -13,12 +13,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from .exosystem import exo_pieces
 from .extrema import MAX_SEARCH_SAMPLES, TAYLOR_RADIUS, extrema_of, settling_time
-from .linalg.eigen import balance
+from .linalg.eigen import balance, eigenvalues
 from .linalg.expm import doubling, exo_exp, expm
 from .model import LinearModel
 from .results import Analysis, EnergyHistory, Extremum, Peaks, SimulationResult
@@ -148,7 +147,7 @@ def van_loan(A: Array, Q: Array, tau: float) -> Array:
     H[:, :n, :n] = -A.T
     H[:, :n, n:] = Qs
     H[:, n:, n:] = A
-    E = sla.expm(H * tau)
+    E = np.stack([expm(np.ascontiguousarray(Hm * tau)) for Hm in H])
     W = np.einsum("mji,mjk->mik", E[:, n:, n:], E[:, :n, n:])
     return W[0] if Q.ndim == 2 else W
 
@@ -207,10 +206,17 @@ def _output_map(model: LinearModel, A_aug: Array) -> Array:
     return C
 
 
+def _spectrum(A: Array) -> NDArray[np.complex128]:
+    """Eigenvalues of a piece's matrix (compiled; LAPACK where its QR iteration does not converge)."""
+    lam, bad = np.empty((1, A.shape[0]), complex), np.zeros(1, bool)
+    eigenvalues(np.ascontiguousarray(A, dtype=float)[None], lam, bad)
+    return np.asarray(np.linalg.eigvals(A), dtype=complex) if bad[0] else lam[0]
+
+
 def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], list[Array], list[float]]:
     """Augmented states per piece on the grid used to bracket extrema, their times and spectral radii."""
     h = float(res.t[1] - res.t[0]) if res.t.size > 1 else res.pieces[-1].end
-    eig = [np.linalg.eigvals(pc.A) for pc in res.pieces]
+    eig = [_spectrum(pc.A) for pc in res.pieces]
     w = max(float(np.max(np.abs(e.imag), initial=0.0)) for e in eig)
     rho = [float(np.max(np.abs(e), initial=0.0)) for e in eig]
     # brackets narrow enough to hold one extremum per oscillation and for the Taylor refinement
@@ -299,8 +305,12 @@ def _energy(res: SimulationResult) -> EnergyHistory:
         seg = acc[:, pc.first : pc.first + pc.count]
         seg[:, 0] = base
         if pc.count > 1:
-            Zl = Z[:, :-1]
-            per = np.sum(np.matmul(W(h), Zl) * Zl[None], axis=1)  # z_k^T W z_k for every interval
+            assert pc.block is not None
+            Zl = pc.block[:-1]  # time-major
+            Wm = W(h)
+            m, na = Wm.shape[0], Wm.shape[1]
+            ZW = Zl @ np.ascontiguousarray(Wm.transpose(1, 0, 2).reshape(na, m * na))  # z_k^T W_m for every m
+            per = np.einsum("kmj,kj->mk", ZW.reshape(-1, m, na), Zl)  # z_k^T W_m z_k for every interval
             seg[:, 1:] = base[:, None] + np.cumsum(per, axis=1)
         tail = pc.end - (pc.first + pc.count - 1) * h
         carry = seg[:, -1] + (quad(Z[:, -1], W(tail)) if tail > 1e-15 else 0.0)

@@ -3,10 +3,19 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import zstandard
 
 CODEC = "zstd+shuffle8/f8le"
+_local = threading.local()  # a compressor per thread (it is not thread-safe; making one costs a tenth of a pack)
+
+
+def _compressor() -> zstandard.ZstdCompressor:
+    if not hasattr(_local, "zstd"):
+        _local.zstd = zstandard.ZstdCompressor(level=1)
+    return _local.zstd  # type: ignore[no-any-return]
 
 
 def pack(channels: dict[str, np.ndarray]) -> tuple[list[str], bytes]:
@@ -14,7 +23,7 @@ def pack(channels: dict[str, np.ndarray]) -> tuple[list[str], bytes]:
     names = list(channels)
     X = np.ascontiguousarray(np.vstack([channels[k] for k in names]), dtype="<f8")
     shuffled = np.ascontiguousarray(X.view(np.uint8).reshape(-1, 8).T)
-    return names, zstandard.ZstdCompressor(level=1).compress(shuffled.tobytes())
+    return names, _compressor().compress(shuffled.tobytes())
 
 
 def unpack(data: bytes, n_channels: int, n_samples: int) -> np.ndarray:

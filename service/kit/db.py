@@ -11,6 +11,7 @@ from contextlib import contextmanager
 from datetime import UTC, datetime
 from typing import Any
 
+import orjson
 from sqlalchemy import MetaData, create_engine, event
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.orm import DeclarativeBase, Session, sessionmaker
@@ -46,8 +47,16 @@ class Base(DeclarativeBase):
 WAL_PAGES = 4096  # SQLite's own checkpoint as a backstop, at 16 MB of WAL; the app checkpoints in the background
 
 
+def _json(value: Any) -> str:
+    return orjson.dumps(value).decode()
+
+
 def make_engine(url: str, **kwargs: Any) -> Engine:
-    """An engine for ``url``; SQLite files get WAL mode, a busy timeout and their folder created."""
+    """An engine for ``url``; SQLite files get WAL mode, a busy timeout and their folder created.
+
+    JSON columns go through orjson (a tenth of the time of ``json``; NaN is stored as null, as the API shows it).
+    """
+    kwargs = {"json_serializer": _json, "json_deserializer": orjson.loads, **kwargs}
     if url.startswith("sqlite"):
         db = make_url(url).database
         if db and db != ":memory:":

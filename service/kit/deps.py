@@ -1,31 +1,43 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Request-scoped dependencies: the unit of work (the only place that commits), settings, the job runner."""
+"""Request-scoped dependencies: the unit of work (the only place that commits), settings, the job runner.
+
+They are ``async`` so that resolving them costs no thread hop; the one that does I/O (committing the unit of
+work) hands that to the thread pool, and only when there is something to commit.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from typing import Annotated
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
-from .db import session_scope
 from .runner import JobRunner
 from .settings import Settings
 
 
-def get_session(request: Request) -> Iterator[Session]:
+async def get_session(request: Request) -> AsyncIterator[Session]:
     """The request's unit of work: commit on success, roll back on error."""
-    with session_scope(request.app.state.sessions) as session:
+    session: Session = request.app.state.sessions()
+    try:
         yield session
+        if session.in_transaction():
+            await run_in_threadpool(session.commit)
+    except BaseException:
+        await run_in_threadpool(session.rollback)
+        raise
+    finally:
+        await run_in_threadpool(session.close)
 
 
-def get_settings_dep(request: Request) -> Settings:
+async def get_settings_dep(request: Request) -> Settings:
     """The app's settings."""
     return request.app.state.settings  # type: ignore[no-any-return]
 
 
-def get_runner(request: Request) -> JobRunner:
+async def get_runner(request: Request) -> JobRunner:
     """The app's job runner."""
     return request.app.state.runner  # type: ignore[no-any-return]
 

@@ -7,7 +7,21 @@ import enum
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import JSON, DateTime, Integer, String, and_, func, or_, select, update
+from sqlalchemy import (
+    JSON,
+    BindParameter,
+    DateTime,
+    Integer,
+    String,
+    Table,
+    Update,
+    and_,
+    bindparam,
+    func,
+    or_,
+    select,
+    update,
+)
 from sqlalchemy.orm import Mapped, Session, mapped_column
 
 
@@ -48,20 +62,32 @@ def _unfinished(table: JobTable) -> Any:
     return or_(table.state.in_(UNFINISHED), and_(table.state == JobState.cancelled, table.finished_at.is_(None)))
 
 
-def claim(*, session: Session, table: JobTable, job_id: str, now: datetime) -> JobState | None:
-    """Start (or resume) a job: queued or running becomes running and counts an attempt; a job cancelled but not
-    wound up stays cancelled; None if it is gone or finished."""
-    res = session.execute(
-        update(table)
-        .where(table.id == job_id, table.state.in_(UNFINISHED))
+_CLAIMS: dict[JobTable, Update] = {}
+
+
+def _claim_statement(table: JobTable) -> Update:
+    """The claim, built once per table (a statement used on every job: its compiled form is reused)."""
+    if table in _CLAIMS:
+        return _CLAIMS[table]
+    t: Table = table.__table__
+    now: BindParameter[datetime] = bindparam("p_now")
+    _CLAIMS[table] = (
+        update(t)
+        .where(t.c.id == bindparam("p_id"), t.c.state.in_(UNFINISHED))
         .values(
             state=JobState.running,
             updated_at=now,
-            attempts=table.attempts + 1,
-            started_at=func.coalesce(table.started_at, now),
+            attempts=t.c.attempts + 1,
+            started_at=func.coalesce(t.c.started_at, now),
         )
-        .execution_options(synchronize_session=False)
     )
+    return _CLAIMS[table]
+
+
+def claim(*, session: Session, table: JobTable, job_id: str, now: datetime) -> JobState | None:
+    """Start (or resume) a job: queued or running becomes running and counts an attempt; a job cancelled but not
+    wound up stays cancelled; None if it is gone or finished."""
+    res = session.execute(_claim_statement(table), {"p_id": job_id, "p_now": now})
     if res.rowcount:  # type: ignore[attr-defined]
         return JobState.running
     row = session.execute(select(table.state, table.finished_at).where(table.id == job_id)).first()

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import delete, exists, insert, select, update
+from sqlalchemy import Table, bindparam, delete, exists, insert, select, update
 from sqlalchemy.orm import Session
 
 from ..kit.db import as_utc
@@ -83,27 +83,36 @@ def delete_simulation(*, session: Session, sim: Simulation) -> None:
     session.flush()
 
 
+_SIMULATIONS: Table = Simulation.__table__  # type: ignore[assignment]
+_METRICS: Table = Metric.__table__  # type: ignore[assignment]
+_HISTORIES: Table = TimeHistory.__table__  # type: ignore[assignment]
+# the statements of every stored run, built once so that their compiled forms are reused
+_SUCCEED = (
+    update(_SIMULATIONS)
+    .where(_SIMULATIONS.c.id == bindparam("p_id"), _SIMULATIONS.c.state.in_(UNFINISHED))
+    .values(
+        state=JobState.succeeded,
+        finished_at=bindparam("p_now"),
+        updated_at=bindparam("p_now"),
+        metrics=bindparam("p_metrics"),
+        worker_pid=bindparam("p_pid"),
+        message=None,
+        error=None,
+    )
+)
+_ADD_METRICS = insert(_METRICS)
+_ADD_HISTORY = insert(_HISTORIES)
+
+
 def save_result(*, session: Session, sim_id: str, outcome: dict[str, Any], now: datetime, pid: int) -> bool:
     """Store metrics, histories and the succeeded state together; False if the run was deleted or finished."""
-    res = session.execute(
-        update(Simulation)
-        .where(Simulation.id == sim_id, Simulation.state.in_(UNFINISHED))
-        .values(
-            state=JobState.succeeded,
-            finished_at=now,
-            updated_at=now,
-            metrics=outcome["metrics"],
-            worker_pid=pid,
-            message=None,
-            error=None,
-        )
-    )
+    res = session.execute(_SUCCEED, {"p_id": sim_id, "p_now": now, "p_metrics": outcome["metrics"], "p_pid": pid})
     if res.rowcount == 0:  # type: ignore[attr-defined]
         return False
     session.execute(
-        insert(Metric), [{"simulation_id": sim_id, "name": k, "value": v} for k, v in outcome["flat"].items()]
+        _ADD_METRICS, [{"simulation_id": sim_id, "name": k, "value": v} for k, v in outcome["flat"].items()]
     )
-    session.execute(insert(TimeHistory).values(simulation_id=sim_id, **outcome["history"]))
+    session.execute(_ADD_HISTORY, {"simulation_id": sim_id, **outcome["history"]})
     return True
 
 
