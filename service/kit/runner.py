@@ -15,6 +15,7 @@ A job's body runs in a thread of its kind (at most ``slots`` at once) and does i
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import threading
 import time
@@ -96,6 +97,7 @@ class JobRunner:
             k.name: ThreadPoolExecutor(max_workers=k.slots, thread_name_prefix=f"job-{k.name}") for k in kinds
         }
         self._events: dict[str, threading.Event] = {}  # one per job queued or running here
+        self._watchers: dict[str, list[Callable[[], None]]] = {}  # callbacks of waiting requests
         self._cancels: set[str] = set()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -162,6 +164,32 @@ class JobRunner:
         with self._lock:
             ev = self._events.get(job_id)
         return True if ev is None else ev.wait(timeout)
+
+    async def wait_async(self, job_id: str, timeout: float) -> bool:
+        """:meth:`wait` for a request handler: it awaits on the event loop and holds no thread while it waits."""
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[bool] = loop.create_future()
+
+        def settle() -> None:
+            if not done.done():
+                done.set_result(True)
+
+        def wake() -> None:
+            loop.call_soon_threadsafe(settle)
+
+        with self._lock:
+            if job_id not in self._events:
+                return True
+            self._watchers.setdefault(job_id, []).append(wake)
+        try:
+            return await asyncio.wait_for(done, timeout)
+        except TimeoutError:
+            return False
+        finally:
+            with self._lock:
+                waiting = self._watchers.get(job_id, [])
+                if wake in waiting:
+                    waiting.remove(wake)
 
     def cancel(self, kind: str, job_id: str) -> None:
         """Have the body wind up (the caller has already recorded the cancel in the job row); a job not queued here
@@ -263,5 +291,8 @@ class JobRunner:
         with self._lock:
             ev = self._events.pop(job_id, None)
             self._cancels.discard(job_id)
+            watchers = self._watchers.pop(job_id, [])
         if ev is not None:
             ev.set()
+        for wake in watchers:
+            wake()

@@ -4,9 +4,10 @@
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass
 from typing import Any
+
+import orjson
 
 from solver import PAPER_ELEMENTS, Body, Contact, Element, LinearModel, Load, NonlinearModel, Pulse, make_pulse
 
@@ -34,10 +35,10 @@ class Run:
     output_interval: float
 
 
-def canonical_hash(scenario: Scenario) -> str:
-    """SHA-256 of the physics of a scenario (defaults filled, name excluded)."""
-    body = scenario.model_dump(mode="json", exclude={"name"})
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+def canonical_hash(doc: dict[str, Any]) -> str:
+    """SHA-256 of the physics of a normalised scenario document (defaults filled, name excluded)."""
+    body = {k: v for k, v in doc.items() if k != "name"}
+    return hashlib.sha256(orjson.dumps(body, option=orjson.OPT_SORT_KEYS)).hexdigest()
 
 
 def link_value(component: Any, side: str | None, attribute: str) -> float:

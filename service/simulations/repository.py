@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Table, bindparam, delete, exists, insert, select, update
+from sqlalchemy import Row, Table, bindparam, delete, exists, insert, select, update
 from sqlalchemy.orm import Session
 
 from ..kit.db import as_utc
@@ -16,6 +16,9 @@ from ..kit.pagination import newest_first
 from .models import Metric, Simulation, TimeHistory
 
 OPS = {"lt": "__lt__", "le": "__le__", "gt": "__gt__", "ge": "__ge__"}
+_SIMULATIONS: Table = Simulation.__table__  # type: ignore[assignment]
+_METRICS: Table = Metric.__table__  # type: ignore[assignment]
+_HISTORIES: Table = TimeHistory.__table__  # type: ignore[assignment]
 
 
 def add_simulation(*, session: Session, sim: Simulation) -> Simulation:
@@ -23,6 +26,23 @@ def add_simulation(*, session: Session, sim: Simulation) -> Simulation:
     session.add(sim)
     session.flush()
     return sim
+
+
+_INSERT = insert(_SIMULATIONS)
+_COLUMNS = tuple(c.key for c in _SIMULATIONS.columns)
+
+
+def insert_simulation(*, session: Session, sim: Simulation) -> None:
+    """Insert the row of a new simulation object without adding it to the session (the hot path of a POST)."""
+    session.execute(_INSERT, {c: getattr(sim, c, None) for c in _COLUMNS})
+
+
+_READ = select(_SIMULATIONS).where(_SIMULATIONS.c.id == bindparam("p_id"))
+
+
+def read_simulation(*, session: Session, sim_id: str) -> Row[Any] | None:
+    """A simulation's row as plain values, not as an ORM object (what a read of its resource needs)."""
+    return session.execute(_READ, {"p_id": sim_id}).first()
 
 
 def get_simulation(*, session: Session, sim_id: str) -> Simulation | None:
@@ -83,9 +103,6 @@ def delete_simulation(*, session: Session, sim: Simulation) -> None:
     session.flush()
 
 
-_SIMULATIONS: Table = Simulation.__table__  # type: ignore[assignment]
-_METRICS: Table = Metric.__table__  # type: ignore[assignment]
-_HISTORIES: Table = TimeHistory.__table__  # type: ignore[assignment]
 # the statements of every stored run, built once so that their compiled forms are reused
 _SUCCEED = (
     update(_SIMULATIONS)

@@ -9,6 +9,8 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
 from fastapi.responses import PlainTextResponse
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from ..kit.csv_export import to_csv
 from ..kit.deps import RunnerDep, SessionDep, SettingsDep
@@ -16,9 +18,11 @@ from ..kit.http import operation_response
 from ..kit.jobs import TERMINAL, JobState
 from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario
+from ..kit.settings import Settings
 from ..pulses.schemas import SeverityReport
 from . import repository as repo
 from . import service as svc
+from .build import Run
 from .schemas import BARRIER_EXAMPLE, PAPER_EXAMPLE, Scenario, SimulationList, SimulationResource, TimeSeries
 
 router = APIRouter(prefix="/v1/simulations", tags=["simulations"])
@@ -40,7 +44,7 @@ def _resource_response(sim_res: dict[str, Any], status: int) -> FastJSON:
         **PROBLEMS,
     },
 )
-def create_simulation(
+async def create_simulation(
     session: SessionDep,
     settings: SettingsDep,
     runner: RunnerDep,
@@ -57,26 +61,26 @@ def create_simulation(
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
 ) -> FastJSON:
     """Accept a scenario and run it in the worker pool."""
-    scenario = scenario or Scenario()
-    sim, run = svc.create_simulation(
-        session=session, settings=settings, scenario=scenario, idempotency_key=idempotency_key
-    )
-    try:
-        session.commit()  # the job row is durable before it is dispatched
-    except IntegrityError:
-        if not idempotency_key:
-            raise
-        session.rollback()  # a concurrent request with the same key won: answer with its simulation
-        sim, run = svc.create_simulation(
-            session=session, settings=settings, scenario=scenario, idempotency_key=idempotency_key
-        )
+    sim, run = await run_in_threadpool(_accept, session, settings, scenario or Scenario(), idempotency_key)
     if run is not None:
         runner.submit(svc.KIND, sim.id, run)
     if wait and sim.state not in TERMINAL:
-        runner.wait(sim.id, settings.wait_timeout)
-        session.expire_all()
-        sim = svc.get_simulation(session=session, sim_id=sim.id)
+        await runner.wait_async(sim.id, settings.wait_timeout)  # no thread is held while the job runs
+        sim = await run_in_threadpool(svc.read_simulation, session=session, sim_id=sim.id)
     return _resource_response(svc.to_resource(sim), 201 if (wait and sim.state in TERMINAL) else 202)
+
+
+def _accept(session: Session, settings: Settings, scenario: Scenario, key: str | None) -> tuple[Any, Run | None]:
+    """The job row, committed before it is dispatched (or the twin of an Idempotency-Key)."""
+    sim, run = svc.create_simulation(session=session, settings=settings, scenario=scenario, idempotency_key=key)
+    try:
+        session.commit()
+    except IntegrityError:
+        if not key:
+            raise
+        session.rollback()  # a concurrent request with the same key won: answer with its simulation
+        sim, run = svc.create_simulation(session=session, settings=settings, scenario=scenario, idempotency_key=key)
+    return sim, run
 
 
 @router.get("", response_model=SimulationList, responses=PROBLEMS)
@@ -135,7 +139,7 @@ def list_simulations(
 @router.get("/{sim_id}", response_model=SimulationResource, responses=PROBLEMS)
 def get_simulation(sim_id: SimulationID, session: SessionDep) -> SimulationResource:
     """One simulation with its state and, when succeeded, its metrics."""
-    return SimulationResource.model_validate(svc.to_resource(svc.get_simulation(session=session, sim_id=sim_id)))
+    return SimulationResource.model_validate(svc.to_resource(svc.read_simulation(session=session, sim_id=sim_id)))
 
 
 @router.get(

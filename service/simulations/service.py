@@ -72,7 +72,8 @@ def create_simulation(
     """Insert the job row (or find the idempotent twin); returns (simulation, run to dispatch or None)."""
     idempotency_key = idempotency_key or None  # an empty header is no key
     run = prepare(scenario, settings)
-    digest = canonical_hash(scenario)
+    doc = scenario.model_dump(mode="json")
+    digest = canonical_hash(doc)
     body_hash = hashlib.sha256((digest + "|" + scenario.name).encode()).hexdigest()
     if idempotency_key:
         twin = repo.get_by_idempotency_key(session=session, key=idempotency_key)
@@ -97,7 +98,7 @@ def create_simulation(
         id=str(uuid.uuid4()),
         name=scenario.name,
         state=JobState.queued,
-        scenario=scenario.model_dump(mode="json"),
+        scenario=doc,
         request_hash=digest,
         idempotency_key=idempotency_key,
         attempts=0,
@@ -105,14 +106,15 @@ def create_simulation(
         updated_at=now,
     )
     source = repo.find_reusable(session=session, request_hash=digest) if settings.reuse_results else None
+    if source is None:
+        repo.insert_simulation(session=session, sim=sim)  # the row only: nothing else of it is loaded or changed
+        return sim, run
     repo.add_simulation(session=session, sim=sim)
-    if source is not None:
-        repo.copy_result(session=session, source=source, target=sim)
-        sim.state, sim.metrics, sim.started_at, sim.finished_at = JobState.succeeded, source.metrics, now, now
-        sim.message = f"reused the stored result of {source.id}"
-        session.flush()
-        return sim, None
-    return sim, run
+    repo.copy_result(session=session, source=source, target=sim)
+    sim.state, sim.metrics, sim.started_at, sim.finished_at = JobState.succeeded, source.metrics, now, now
+    sim.message = f"reused the stored result of {source.id}"
+    session.flush()
+    return sim, None
 
 
 def run_job(ctx: JobContext) -> None:
@@ -148,8 +150,16 @@ def get_simulation(*, session: Session, sim_id: str) -> Simulation:
     return sim
 
 
-def to_resource(sim: Simulation) -> dict[str, Any]:
-    """The API representation of a simulation row."""
+def read_simulation(*, session: Session, sim_id: str) -> Any:
+    """One simulation's row as plain values (for its resource), or a 404."""
+    row = repo.read_simulation(session=session, sim_id=sim_id)
+    if row is None:
+        raise NotFound(f"no simulation {sim_id}")
+    return row
+
+
+def to_resource(sim: Any) -> dict[str, Any]:
+    """The API representation of a simulation (a row or an object with the table's attributes)."""
     return {
         "id": sim.id,
         "name": sim.name,
