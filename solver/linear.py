@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import absorbed
 from .exosystem import exo_pieces
 from .extrema import MAX_SEARCH_SAMPLES, TAYLOR_RADIUS, extrema_of, settling_time
 from .linalg.eigen import balance, eigenvalues
@@ -136,6 +137,13 @@ def piece_block(pc: Piece) -> Array:
     return pc.block.T
 
 
+def _balanced_expm(M: Array) -> Array:
+    """``expm(M)`` through an exact balancing similarity: Van Loan's block matrices pair ``-A^T`` with ``A``, whose
+    scales differ most (at h = 3.7 ms on the paper's model: 4e-14 of W instead of 2e-10 unbalanced)."""
+    B, d = balance(np.ascontiguousarray(M))
+    return np.asarray(d[:, None] * expm(B) / d[None, :])
+
+
 def van_loan(A: Array, Q: Array, tau: float) -> Array:
     """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential.
 
@@ -147,7 +155,7 @@ def van_loan(A: Array, Q: Array, tau: float) -> Array:
     H[:, :n, :n] = -A.T
     H[:, :n, n:] = Qs
     H[:, n:, n:] = A
-    E = np.stack([expm(np.ascontiguousarray(Hm * tau)) for Hm in H])
+    E = np.stack([_balanced_expm(Hm * tau) for Hm in H])
     W = np.einsum("mji,mjk->mik", E[:, n:, n:], E[:, :n, n:])
     return W[0] if Q.ndim == 2 else W
 
@@ -234,10 +242,46 @@ def _search_blocks(res: SimulationResult) -> tuple[list[Piece], list[Array], lis
     return pieces, [piece_block(pc) for pc in pieces], times, rho
 
 
-def _extrema(res: SimulationResult) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+def _extrema(
+    res: SimulationResult, grid: tuple[list[Piece], list[Array], list[Array], list[float]] | None = None
+) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact maxima and minima of every channel (suprema/infima, one-sided limits at jumps included)."""
-    pieces, blocks, times, rho = _search_blocks(res)
+    pieces, blocks, times, rho = grid or _search_blocks(res)
     return extrema_of(res.channel_names, pieces, [_output_map(res.model, pc.A) for pc in pieces], blocks, times, rho)
+
+
+def _energy_spans(
+    res: SimulationResult, grid: tuple[list[Piece], list[Array], list[Array], list[float]]
+) -> list[absorbed.Span]:
+    """Every element's absorbed energy and the external work on the search grid: known at the output samples,
+    with their powers (force times deformation rate; load times velocity)."""
+    model, en = res.model, res.energy
+    n, m, nl = len(model.bodies), len(model.elements), len(model.loads)
+    h = float(res.t[1] - res.t[0]) if res.t.size > 1 else 1.0
+    k, c, D = model.stiffnesses, model.dampings, model.D
+    known = np.vstack([en.elastic[e] + en.dissipated[e] for e in model.element_names] + [en.external_work])
+    body = {b: i for i, b in enumerate(model.body_names)}
+    owner = np.concatenate([np.arange(m), np.full(nl, m)])
+    spans = []
+    for pc, Z, tg, rho in zip(*grid, strict=True):
+        assert pc.z_start is not None and pc.z_end is not None
+        Na = pc.A.shape[0]
+        ts = np.concatenate([[pc.start], tg, [pc.end]])
+        E = np.full((m + 1, ts.size), np.nan)
+        sample = np.rint(tg / h).astype(int)
+        on = np.abs(tg - sample * h) <= 1e-9 * h
+        E[:, 1:-1][:, on] = known[:, sample[on]]
+        if pc.start == 0.0:
+            E[:m, 0], E[m, 0] = 0.5 * k * (D @ model.x0) ** 2, 0.0
+        a, b = np.zeros((m + nl, Na)), np.zeros((m + nl, Na))
+        a[:m, :n], a[:m, n : 2 * n] = k[:, None] * D, c[:, None] * D  # element force
+        b[:m, n : 2 * n] = D  # its deformation rate
+        for li, ld in enumerate(model.loads):
+            a[m + li, 2 * n :] = pc.G[li]  # load
+            b[m + li, n + body[ld.body]] = 1.0  # its body's velocity
+        power = absorbed.Power(a, b, owner, m + 1)
+        spans.append(absorbed.Span(pc.A, ts, np.column_stack([pc.z_start, Z, pc.z_end]), E, power, rho))
+    return spans
 
 
 def _peaks(res: SimulationResult) -> Peaks:
@@ -245,14 +289,17 @@ def _peaks(res: SimulationResult) -> Peaks:
     if not res.success:
         raise ValueError("no peaks for a failed simulation")
     en = res.energy
-    absorbed = {e: float(np.max(en.elastic[e] + en.dissipated[e])) for e in res.element_names}
-    hi, lo = _extrema(res)
+    grid = _search_blocks(res)
+    hi, lo = _extrema(res, grid)
+    top, when = absorbed.largest(_energy_spans(res, grid))
+    names = res.element_names
     return Peaks(
         max=hi,
         min=lo,
         settling_time={b: settling_time(res.t, res.displacement[i]) for i, b in enumerate(res.body_names)},
-        absorbed_energy=absorbed,
-        dissipated_energy={e: float(en.dissipated[e][-1]) for e in res.element_names},
+        absorbed_energy={e: float(top[j]) for j, e in enumerate(names)},
+        dissipated_energy={e: float(en.dissipated[e][-1]) for e in names},
+        max_external_work=Extremum(float(top[-1]), float(when[-1])),
     )
 
 

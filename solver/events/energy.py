@@ -68,11 +68,16 @@ def _integrands(model: NonlinearModel, cfg: Config, sys: System) -> tuple[Array,
     return np.array(alpha), np.array(beta), np.array(gamma)
 
 
+def search_points(ph: Phase) -> tuple[Array, Array]:
+    """The search points of a phase (start, grid, end) and the states there (Na, K)."""
+    ts = np.concatenate([[ph.start], ph.grid_t, [ph.end]])
+    return ts, np.column_stack([ph.z_start[:, None], ph.grid_z, ph.z_end[:, None]])
+
+
 def _step_integrals(ph: Phase, Al: Array, Be: Array, Ga: Array) -> tuple[Array, Array]:
     """The search points of a phase (start, grid, end) and the integral of every power over each step."""
     sys = ph.system
-    ts = np.concatenate([[ph.start], ph.grid_t, [ph.end]])
-    Zs = np.column_stack([ph.z_start[:, None], ph.grid_z, ph.z_end[:, None]])
+    ts, Zs = search_points(ph)
     widths = np.diff(ts)
     per = np.zeros((len(Ga), widths.size))
     p = sys.series(float(widths.max(initial=0.0)))
@@ -110,6 +115,9 @@ def energy_history(res: HybridResult) -> EnergyHistory:
         Al, Be, Ga = _integrands(model, cfg, sys)
         ts, per = _step_integrals(ph, Al, Be, Ga)
         csum = carry[:, None] + np.concatenate([np.zeros((len(Ga), 1)), np.cumsum(per, axis=1)], axis=1)
+        # every element's absorbed energy and the external work at the search points, for the exact peaks
+        stored = _elastic_energy(model, cfg, sys, search_points(ph)[1])
+        ph.energy_points = np.vstack([stored + csum[:m] + csum[m : 2 * m], csum[2 * m :].sum(axis=0, keepdims=True)])
         if ph.count:
             assert ph.block is not None
             # output samples sit on search points (or at the start / the final end)
