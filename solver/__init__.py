@@ -43,7 +43,7 @@ from .crash_severity.kinematics import forward_pulse
 from .crash_severity.olc import OLC, occupant_load_criterion
 from .crash_severity.report import SEVERITY_KEYS, SeverityMetric, SeverityResult, severity
 from .dispatch import simulate
-from .laws import STATE_NAMES, Contact, ElasticPlastic, NonlinearModel
+from .laws import EVENT_KINDS, STATE_NAMES, Contact, ElasticPlastic, Event, NonlinearModel
 from .modal import ModalResult, modal_analysis
 from .model import BARRIER, GROUND, Body, Element, LinearModel, Load
 from .presets import (
@@ -86,6 +86,8 @@ __all__ = [
     "ImpactMetrics",
     "NonlinearModel",
     "STATE_NAMES",
+    "EVENT_KINDS",
+    "Event",
     "barrier_four_mass",
     "camry_sdof",
     "sdof_stiffnesses",

@@ -28,14 +28,15 @@ from .laws import (
     AnyElement,
     Contact,
     ElasticPlastic,
+    Event,
     NonlinearModel,
+    event_kind,
 )
 from .linear import grid_size
-from .model import Element
+from .model import BARRIER, Element
 from .pulses import Segment
 
 Array = NDArray[np.float64]
-Event = tuple[float, str, str, str]  # time, element, state before, state after
 
 HYSTERESIS = 1e-10  # an event fires once its guard exceeds this times the guard's scale at the phase start
 SIGN_TOL = 1e-12  # a guard's derivative decides its sign where it exceeds this times its scale
@@ -403,8 +404,11 @@ class _Run:
     def _record(self, before: list[_Mode], after: list[_Mode]) -> None:
         """Every element whose mode differs between two configurations at the current time."""
         for j, e in enumerate(self.model.elements):
-            if after[j].mode != before[j].mode:
-                self.events.append((self.t, e.name, STATE_NAMES[before[j].mode], STATE_NAMES[after[j].mode]))
+            a, b = before[j].mode, after[j].mode
+            if a != b or (after[j].seg != before[j].seg and b in (ELASTIC, PLASTIC)):
+                self.events.append(
+                    Event(self.t, e.name, STATE_NAMES[a], STATE_NAMES[b], event_kind(a, b), after[j].seg)
+                )
 
     def piece(self, stop: float, loads: Loads, last: bool) -> None:
         """Integrate phase by phase to the end ``stop`` of a pulse piece (or to a failure)."""
@@ -417,18 +421,45 @@ class _Run:
                 return
             self._record(self.cfg, cfg)
             self.cfg = cfg
+            self._at_rest_where_locked()
             modes = [st.mode for st in cfg]
             if self.t_contact is None and any(modes[j] != OPEN for j in self.bar):
                 self.t_contact, self.x_contact = self.t, float(self.y[self.ref])
-            elif (
-                self.t_contact is not None
-                and self.t_sep is None
-                and self.bar
-                and all(modes[j] == OPEN for j in self.bar)
-            ):
+            elif self.crush is not None and self.t_sep is None and not self._touching(modes):
                 self.t_sep, self.v_sep = self.t, float(self.y[n + self.ref])
             if not self._phase(laws, stop, last) or self.status:
                 return
+
+    def _touching(self, modes: list[int]) -> bool:
+        """Whether closed elements still join the reference body to the barrier."""
+        model = self.model
+        seen, todo = {self.ref}, [self.ref]
+        index = {b: i for i, b in enumerate(model.body_names)}
+        while todo:
+            name = model.body_names[todo.pop()]
+            for e, mode in zip(model.elements, modes, strict=True):
+                if mode == OPEN or name not in (e.front, e.rear):
+                    continue
+                far = e.front if e.rear == name else e.rear
+                if far == BARRIER:
+                    return True
+                if far in index and index[far] not in seen:
+                    seen.add(index[far])
+                    todo.append(index[far])
+        return False
+
+    def _at_rest_where_locked(self) -> None:
+        """Remove the rounding-sized deformation rate of every locked element: the velocity change of least
+        kinetic energy (an impulse through the locked elements) that makes their rates zero."""
+        rows = [j for j, st in enumerate(self.cfg) if st.mode == LOCKED]
+        if not rows:
+            return
+        n = self.n
+        G = self.model.D[rows]
+        w = 1.0 / self.model.masses
+        v = self.y[n:]
+        p = np.linalg.lstsq((G * w) @ G.T, G @ v, rcond=None)[0]
+        self.y[n:] = v - w * (G.T @ p)
 
     def _phase(self, laws: _Laws, stop: float, last: bool) -> bool:
         """One ``solve_ivp`` run to the first switching event or ``stop``; False once the run has failed."""
@@ -462,6 +493,11 @@ class _Run:
         if sol.status == 1:
             fired = [(j, g[0]) for (j, g), te in zip(laws.guards, sol.t_events, strict=False) if te.size]
             before = self.cfg
+            # the opening rule: a locked element whose held force falls to zero as another element switches is
+            # left to the settling, which opens it only if holding it would need tension
+            held = [(j, g) for j, g in fired if g == "open" and before[j].mode == LOCKED]
+            if len(held) < len(fired):
+                fired = [f for f in fired if f not in held]
             self.cfg = _transitions(self.model, before, fired, self.y[:n])
             self._record(before, self.cfg)
             if len(self.events) > self.max_events:

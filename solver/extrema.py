@@ -29,6 +29,7 @@ Array = NDArray[np.float64]
 MAX_SEARCH_SAMPLES = 4_000_000  # largest search grid of one run
 TAYLOR_RADIUS = 2.0  # largest spectral radius x bracket width refined by Taylor series
 TAYLOR_DEGREE = 34
+TIE = 1e-12  # values closer than this fraction of the channel's scale are one extremum
 
 
 class Interval(Protocol):
@@ -304,11 +305,14 @@ def extrema_of(
 ) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
     """Exact extrema of ``maps[i] @ z(t)`` over every piece, from states ``blocks[i]`` on a search grid.
 
-    The grid must hold at most one stationary point per interval and satisfy ``rho * width <= TAYLOR_RADIUS``
+    Values within ``TIE`` of the channel's scale count as equal: the time of an extremum is the first time the
+    channel reaches it (a body held at its largest crush reports the instant it got there). The grid must hold at
+    most one stationary point per interval and satisfy ``rho * width <= TAYLOR_RADIUS``
     for the Taylor refinement (otherwise an expm Newton is used).
     """
     nch = len(names)
     best = {1.0: (np.full(nch, -np.inf), np.zeros(nch)), -1.0: (np.full(nch, -np.inf), np.zeros(nch))}
+    scale = np.zeros(nch)
     found = []
     for pi, (pc, Z, tg, C) in enumerate(zip(pieces, blocks, times, maps, strict=True)):
         assert pc.z_start is not None and pc.z_end is not None
@@ -323,11 +327,14 @@ def extrema_of(
         change = (neg[:, :-1] != neg[:, 1:]) & (dt[None, :] > 0)
         rows_all, cols_all = np.nonzero(change)
         falling = ~neg[rows_all, cols_all]
+        scale = np.maximum(scale, np.max(np.abs(Y), axis=1))
+        tie = TIE * scale
         for sgn in (1.0, -1.0):
             bv, bt = best[sgn]
-            k = np.argmax(sgn * Y, axis=1)
+            top = np.max(sgn * Y, axis=1)
+            k = np.argmax(sgn * Y >= (top - tie)[:, None], axis=1)  # the first sample within rounding of the top
             vals = sgn * Y[np.arange(nch), k]
-            upd = vals > bv
+            upd = vals > bv + tie
             bv[upd], bt[upd] = vals[upd], ts[k][upd]
             pick = falling if sgn > 0 else ~falling
             rows, cols = rows_all[pick], cols_all[pick]
@@ -351,7 +358,8 @@ def extrema_of(
         rows, t_ref, v_ref = rows[order], t_ref[order], v_ref[order]
         last = np.r_[rows[1:] != rows[:-1], True]
         rows, t_ref, v_ref = rows[last], t_ref[last], v_ref[last]
-        better = v_ref > bv[rows]
+        tie = TIE * scale[rows]
+        better = (v_ref > bv[rows] + tie) | ((v_ref >= bv[rows] - tie) & (t_ref < bt[rows]))
         bv[rows[better]], bt[rows[better]] = v_ref[better], t_ref[better]
     out = []
     for sgn in (1.0, -1.0):

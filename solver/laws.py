@@ -7,6 +7,7 @@ import bisect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,6 +19,36 @@ Array = NDArray[np.float64]
 #: element state codes in :attr:`HybridResult.state` histories
 OPEN, ELASTIC, PLASTIC, UNLOADING, LOCKED = 0, 1, 2, 3, 4
 STATE_NAMES = ("open", "elastic", "plastic", "unloading", "locked")
+#: the kinds of switching event: an element closes or opens, yields, passes a backbone breakpoint, unloads
+#: (elastically, or locks under rigid unloading), or reloads onto its backbone
+EVENT_KINDS = ("contact", "separation", "yield", "breakpoint", "unload", "lock", "reload")
+
+
+class Event(NamedTuple):
+    """One switching event of one element: ``time`` [s], its state names ``before`` and ``after``, its ``kind``
+    (one of ``EVENT_KINDS``) and, for a crush element, its backbone ``segment`` after the event."""
+
+    time: float
+    element: str
+    before: str
+    after: str
+    kind: str
+    segment: int = 0
+
+
+def event_kind(before: int, after: int) -> str:
+    """The kind of a switch between two state codes (a segment change in one loading state is a breakpoint)."""
+    if after == OPEN:
+        return "separation"
+    if before == OPEN:
+        return "contact"
+    if after == LOCKED:
+        return "lock"
+    if after == UNLOADING:
+        return "unload"
+    if before in (UNLOADING, LOCKED):
+        return "reload"
+    return "yield" if (before, after) == (ELASTIC, PLASTIC) else "breakpoint"
 
 
 @dataclass(frozen=True)
@@ -208,6 +239,11 @@ class NonlinearModel(Network):
             ok = math.isfinite(kmax / float(self.masses.min())) and math.isfinite(cmax / float(self.masses.min()))
         if not ok:
             raise ValueError("stiffness/mass or damping/mass ratios overflow; check the magnitudes")
+
+    @property
+    def no_tension(self) -> tuple[int, ...]:
+        """Indices of the elements that carry no tension (crush and contact elements)."""
+        return tuple(j for j, e in enumerate(self.elements) if not isinstance(e, Element))
 
     @property
     def barrier_elements(self) -> tuple[int, ...]:

@@ -16,9 +16,10 @@ degree-34 Taylor series of the state (``rho(A) * width <= 2``), to rounding.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..exosystem import exo_pieces
-from ..laws import STATE_NAMES, NonlinearModel
+from ..laws import ELASTIC, LOCKED, PLASTIC, STATE_NAMES, Event, NonlinearModel, event_kind
 from ..linear import grid_size
 from ..results import Analysis, HybridResult
 from .config import Config, initial_config, transition
@@ -28,16 +29,45 @@ from .peaks import result_extrema, result_peaks
 from .phases import Phase, run_phase, settle
 from .system import System
 
-Event = tuple[float, str, str, str]  # time, element, state before, state after
-
+Array = NDArray[np.float64]
 ANALYSIS = Analysis(peaks=result_peaks, energy=energy_history, extrema=result_extrema, impact=impact_metrics)
 
 
 def _changes(model: NonlinearModel, t: float, before: Config, after: Config, events: list[Event]) -> None:
-    """Record every element whose mode differs between two configurations at time ``t``."""
+    """Record every element whose state or backbone segment differs between two configurations at time ``t``."""
     for j, e in enumerate(model.elements):
-        if after.modes[j] != before.modes[j]:
-            events.append((t, e.name, STATE_NAMES[before.modes[j]], STATE_NAMES[after.modes[j]]))
+        a, b = before.modes[j], after.modes[j]
+        if a != b or (after.segs[j] != before.segs[j] and b in (ELASTIC, PLASTIC)):
+            events.append(Event(float(t), e.name, STATE_NAMES[a], STATE_NAMES[b], event_kind(a, b), after.segs[j]))
+
+
+def _simultaneous(sys: System, cfg: Config, fired: NDArray[np.intp]) -> list[tuple[int, str]]:
+    """The switches to apply for guards that cross at one instant.
+
+    A locked element opens when the force that holds it would have to become tensile. When its force falls to
+    zero together with another element's (a body at rest against the wall as the belt behind it goes slack), that
+    other switch is applied first and the locked element is left to :func:`settle`, which opens it only if holding
+    it still needs tension.
+    """
+    tags = [sys.tags[int(g)] for g in fired]
+    locked_opens = [(j, tag) for j, tag in tags if tag == "open" and cfg.modes[j] == LOCKED]
+    if len(locked_opens) == len(tags):
+        return tags
+    return [jt for jt in tags if jt not in locked_opens]
+
+
+def hold(model: NonlinearModel, cfg: Config, z: Array) -> None:
+    """Give every locked element zero deformation rate (in place): the momentum-conserving projection of the
+    velocities onto the locked constraints, which the lock's located instant meets only to rounding."""
+    locked = [j for j, md in enumerate(cfg.modes) if md == LOCKED]
+    if not locked:
+        return
+    n = len(model.bodies)
+    G = model.D[locked]
+    minv = 1.0 / model.masses
+    v = z[n : 2 * n]
+    impulse = np.linalg.lstsq(G @ (minv[:, None] * G.T), G @ v, rcond=None)[0]
+    z[n : 2 * n] = v - minv * (G.T @ impulse)
 
 
 def simulate_events(
@@ -73,6 +103,7 @@ def simulate_events(
             except RuntimeError as exc:
                 status, message = -2, str(exc)
                 break
+            hold(model, new_cfg, z)
             _changes(model, t, cfg, new_cfg, events)
             cfg = new_cfg
             if len(events) > max_events:
@@ -87,9 +118,9 @@ def simulate_events(
                 break
             before = cfg
             cfg = cfg.copy()
-            for g in fired:
-                j, tag = sys.tags[g]
+            for j, tag in _simultaneous(sys, before, fired):
                 transition(model, cfg, j, tag, z)
+            hold(model, cfg, z)
             _changes(model, t, before, cfg, events)
         if status != 0:
             break
@@ -115,6 +146,8 @@ def _collect(
         U[:, sl] = ph.system.loads @ ph.block.T
     if status == 0 and not np.all(np.isfinite(Y)):
         status, message = -1, "response is not finite"
+    rows = 3 * n + m + np.array(model.no_tension, dtype=int)
+    Y[rows] = np.maximum(Y[rows], 0.0)  # no tension: rounding below zero is zero force
     return HybridResult(
         model=model,
         t=np.arange(n_samples, dtype=float) * h,

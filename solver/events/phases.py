@@ -48,6 +48,7 @@ class Phase:
     first: int = 0  # index of the first output sample in the phase
     count: int = 0  # number of output samples in the phase
     block: Array | None = None  # states on the output samples, time-major
+    energy_points: Array | None = None  # absorbed energy per element and external work at the search points
 
 
 def _leading_sign(sys: System, z: Array) -> Array:
