@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .laws import STATE_NAMES, NonlinearModel
+from .laws import STATE_NAMES, Event, NonlinearModel
 from .model import LinearModel
 
 Array = NDArray[np.float64]
@@ -134,13 +134,20 @@ class Peaks:
         magnitude around its final value; None if it is still outside that band in the last
         5 % of the run (not demonstrably settled).
     absorbed_energy : dict of str to float
-        Per element: largest elastic plus dissipated energy [J] over the run.
+        Per element: largest energy it holds over the run [J], elastic plus dissipated (plus plastic), the
+        integral of its force times its deformation rate located between samples.
     dissipated_energy : dict of str to float
         Per element: energy dissipated by its damper over the run [J].
     plastic_energy : dict of str to float
         Per element: plastic (hysteretic) energy absorbed over the run [J]; empty for linear models.
     permanent_set : dict of str to float
         Per elastic-plastic element: deformation at which it opens at the end of the run [m].
+    max_external_work : Extremum or None
+        Largest work of the loads over the run [J] and its time [s], located between samples.
+    total_absorbed_energy : Extremum or None
+        Largest energy all the elements hold together over the run [J] and its time [s] (crush models).
+    absorbed_at_total : dict of str to float
+        Per element: the energy it holds at that time [J]; they sum to ``total_absorbed_energy``.
     """
 
     max: dict[str, Extremum]
@@ -150,6 +157,9 @@ class Peaks:
     dissipated_energy: dict[str, float]
     plastic_energy: dict[str, float] = field(default_factory=dict)
     permanent_set: dict[str, float] = field(default_factory=dict)
+    max_external_work: Extremum | None = None
+    total_absorbed_energy: Extremum | None = None
+    absorbed_at_total: dict[str, float] = field(default_factory=dict)
 
     def body(self, name: str) -> dict[str, float]:
         """The twelve standard metrics of a body (``max_displacement``, ``t_max_displacement``...)."""
@@ -176,11 +186,27 @@ class ImpactMetrics:
     time_of_dynamic_crush : float
         When it occurs (zero relative velocity) [s].
     time_of_separation : float or None
-        First time after the dynamic crush that every barrier element is open [s]; None if still in contact.
+        First time after the dynamic crush that the reference body leaves the wall: no chain of closed elements
+        joins it to the barrier any more [s]; None if still in contact at the end.
     rebound_velocity : float
-        Reference-body velocity away from the barrier at separation, or at the end if none [m/s].
+        Reference-body velocity away from the barrier at separation, or at the end if none [m/s]; 0 when at
+        rest to 1e-12 of the impact speed.
     coefficient_of_restitution : float
         ``rebound_velocity / impact_speed`` [-].
+    permanent_crush : float or None
+        Static crush [m]: the reference body's approach toward the barrier when it leaves the wall, its elastic
+        spring-back done; at the end of the run when only locked (rigidly unloaded) elements hold it there;
+        None when the run ends before either.
+    peak_deceleration : float
+        Largest deceleration of the reference body [m/s^2], exact between samples.
+    time_of_peak_deceleration : float
+        When it occurs [s].
+    absorbed_energy : float
+        Largest energy the elements hold together over the run [J] (elastic, damper and plastic).
+    time_of_absorbed_energy : float
+        When it occurs [s].
+    absorbed_energy_by_element : dict of str to float
+        What each element holds at that time [J]; they sum to ``absorbed_energy``.
     """
 
     reference_body: str
@@ -191,6 +217,12 @@ class ImpactMetrics:
     time_of_separation: float | None
     rebound_velocity: float
     coefficient_of_restitution: float
+    permanent_crush: float | None
+    peak_deceleration: float
+    time_of_peak_deceleration: float
+    absorbed_energy: float
+    time_of_absorbed_energy: float
+    absorbed_energy_by_element: dict[str, float]
 
 
 ExtremaPair = tuple[dict[str, Extremum], dict[str, Extremum]]
@@ -280,7 +312,8 @@ class HybridResult(Labelled):
     """Exact response of a piecewise-linear network on a uniform grid.
 
     Same channels as :class:`SimulationResult` plus ``state`` (per element, codes of
-    ``STATE_NAMES``), ``events`` and, with a barrier, ``impact``.
+    ``STATE_NAMES``), ``events`` (every switching event, breakpoints of a backbone included, in order) and, with a
+    barrier, ``impact``.
     """
 
     model: NonlinearModel
@@ -296,7 +329,7 @@ class HybridResult(Labelled):
     message: str
     phases: list[Any] = field(repr=False)  # the solution between events (solver.events.phases.Phase)
     analysis: Analysis = field(repr=False)
-    events: list[tuple[float, str, str, str]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     method: str = "exact-events"
 
     @property

@@ -18,3 +18,12 @@ class Strict(BaseModel):
 def field_error(loc: tuple[str | int, ...], code: str, message: str, value: Any) -> InitErrorDetails:
     """One pydantic error at ``loc`` (raise many at once with ``ValidationError.from_exception_data``)."""
     return InitErrorDetails(type=PydanticCustomError(code, message), loc=loc, input=value)
+
+
+class Advice(BaseModel):
+    """A warning on a result that ran: where it points, what is wrong, what to do about it."""
+
+    code: str
+    pointer: str
+    message: str
+    hint: str | None = None

@@ -79,7 +79,7 @@ def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]
         "kinetic_final": float(en.kinetic[-1]),
         "elastic_final": float(en.elastic_total[-1]),
         "dissipated_final": float(en.dissipated_total[-1]),
-        "max_external_work": float(np.max(en.external_work)),
+        "max_external_work": pk.max_external_work.value if pk.max_external_work else float(np.max(en.external_work)),
         "max_abs_residual": float(np.max(np.abs(en.residual))),
     }
     assert tuple(out["energy"]) == ENERGY_KEYS
@@ -91,7 +91,15 @@ def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]
         out["events"] = {
             "count": len(res.events),
             "first": [
-                {"time": float(t), "element": e, "from": a, "to": b} for t, e, a, b in res.events[:MAX_LISTED_EVENTS]
+                {
+                    "time": ev.time,
+                    "element": ev.element,
+                    "from": ev.before,
+                    "to": ev.after,
+                    "kind": ev.kind,
+                    "segment": ev.segment,
+                }
+                for ev in res.events[:MAX_LISTED_EVENTS]
             ],
         }
     return out

@@ -1,47 +1,32 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Barrier-impact metrics of an event-driven result: contact, dynamic crush, separation and rebound."""
+"""Barrier-impact metrics of an event-driven result: contact, dynamic and permanent crush, separation, rebound,
+peak deceleration and absorbed energy."""
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
+from ..extrema import TIE
+from ..laws import LOCKED, OPEN, STATE_NAMES, NonlinearModel
+from ..model import BARRIER, GROUND
+from ..results import HybridResult, ImpactMetrics
 
-from ..laws import OPEN
-from ..results import Extremum, HybridResult, ImpactMetrics
 
-
-def _minimum(res: HybridResult, i: int) -> Extremum:
-    """Exact minimum of body ``i``'s displacement: at a velocity zero crossing upward, or an end of the run."""
-    n = len(res.model.bodies)
-    best = Extremum(float(res.displacement[i, 0]), 0.0)
-    if float(res.displacement[i, -1]) < best.value:
-        best = Extremum(float(res.displacement[i, -1]), float(res.t[-1]))
-    for ph in res.phases:
-        sys = ph.system
-        assert ph.z_start is not None and ph.z_end is not None and ph.grid_z is not None and sys is not None
-        assert ph.grid_t is not None
-        ts = np.concatenate([[ph.start], ph.grid_t, [ph.end]])
-        v = np.concatenate([[ph.z_start[n + i]], ph.grid_z[n + i], [ph.z_end[n + i]]])
-        for k in np.nonzero((v[:-1] < 0) & (v[1:] >= 0) & (np.diff(ts) > 0))[0]:
-            z0 = ph.z_start if k == 0 else ph.grid_z[:, k - 1]
-            lo, hi = 0.0, float(ts[k + 1] - ts[k])
-            tau = hi * v[k] / (v[k] - v[k + 1])
-            for _ in range(60):
-                z = sys.state(z0, tau)
-                f, df = z[n + i], float(sys.A[n + i] @ z)
-                lo, hi = (tau, hi) if f < 0 else (lo, tau)
-                new = tau - f / df if df != 0 else 0.5 * (lo + hi)
-                if not lo <= new <= hi:
-                    new = 0.5 * (lo + hi)
-                done = abs(new - tau) <= 1e-15 * max(hi, 1e-300)
-                tau = new
-                if done:
-                    break
-            x = float(sys.state(z0, tau)[i])
-            if x < best.value:
-                best = Extremum(x, float(ts[k] + tau))
-    return best
+def _joined_to_wall(model: NonlinearModel, modes: tuple[int, ...], body: int, through: frozenset[int]) -> bool:
+    """Whether a chain of elements in modes ``through`` joins body ``body`` to the barrier."""
+    names = model.body_names
+    reached, frontier = {names[body]}, [names[body]]
+    while frontier:
+        node = frontier.pop()
+        for j, e in enumerate(model.elements):
+            if modes[j] in through and node in (e.front, e.rear):
+                other = e.rear if node == e.front else e.front
+                if other == BARRIER:
+                    return True
+                if other != GROUND and other not in reached:
+                    reached.add(other)
+                    frontier.append(other)
+    return False
 
 
 def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
@@ -54,7 +39,7 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
     ref = model.reference_body
     assert ref is not None
     i = model.body_names.index(ref)
-    t_contact, x_c, v_c, t_sep, v_sep = None, 0.0, 0.0, None, None
+    t_contact, x_c, v_c, t_sep, v_sep, x_sep = None, 0.0, 0.0, None, None, 0.0
     for ph in res.phases:
         assert ph.config is not None and ph.z_start is not None
         if any(ph.config.modes[j] != OPEN for j in bar):
@@ -62,18 +47,28 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
             break
     if t_contact is None:
         return None
-    if "peaks" in res.__dict__:
-        lo = res.peaks.min[f"{ref}.displacement"]
-    else:
-        lo = _minimum(res, i)
+    pk = res.peaks
+    lo = pk.min[f"{ref}.displacement"]
+    closed = frozenset(s for s in range(len(STATE_NAMES)) if s != OPEN)
     # separation: the vehicle leaves the wall after its crush (a light front body may bounce off before)
     for ph in res.phases:
         assert ph.config is not None and ph.z_start is not None
-        if ph.start >= lo.time and all(ph.config.modes[j] == OPEN for j in bar):
-            t_sep, v_sep = float(ph.start), float(ph.z_start[n + i])
+        if ph.start >= lo.time and not _joined_to_wall(model, ph.config.modes, i, closed):
+            t_sep, v_sep, x_sep = float(ph.start), float(ph.z_start[n + i]), float(ph.z_start[i])
             break
+    if t_sep is not None:
+        permanent: float | None = x_c - x_sep
+    elif _joined_to_wall(model, res.phases[-1].config.modes, i, frozenset({LOCKED})):
+        permanent = x_c - float(res.displacement[i, -1])
+    else:
+        permanent = None
     rebound = v_sep if v_sep is not None else float(res.velocity[i, -1])
     speed = -v_c
+    if abs(rebound) <= TIE * abs(speed):
+        rebound = 0.0  # at rest to rounding
+    decel = pk.max[f"{ref}.acceleration"]
+    total = pk.total_absorbed_energy
+    assert total is not None
     return ImpactMetrics(
         reference_body=ref,
         impact_speed=speed,
@@ -83,4 +78,10 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
         time_of_separation=t_sep,
         rebound_velocity=rebound,
         coefficient_of_restitution=rebound / speed if speed > 0 else math.nan,
+        permanent_crush=permanent,
+        peak_deceleration=decel.value,
+        time_of_peak_deceleration=decel.time,
+        absorbed_energy=total.value,
+        time_of_absorbed_energy=total.time,
+        absorbed_energy_by_element=dict(pk.absorbed_at_total),
     )

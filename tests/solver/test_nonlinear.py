@@ -69,7 +69,7 @@ def test_rigid_plastic_crush_stops_without_rebound(m, v0, fc):
     assert im.time_of_separation is None
     assert_close_to_scale(im.coefficient_of_restitution, 0.0, 1.0, SINGLE_RUN, what="restitution")
     assert_close_to_scale(res.velocity[0, -1], 0.0, v0, SINGLE_RUN, what="final velocity")
-    assert [e[1:] for e in res.events] == [("s", "plastic", "locked")]
+    assert [e[1:4] for e in res.events] == [("s", "plastic", "locked")]
     assert rel(res.events[0][0], t_stop) <= RTOL
     # it stays crushed: locked at the largest deformation, all the kinetic energy plastic
     after = res.t > t_stop
@@ -100,7 +100,7 @@ def test_linear_loading_stiffer_unloading(m, v0, k, ku):
     )
     t_sep = 0.5 * math.pi * (math.sqrt(m / k) + math.sqrt(m / ku))
     assert rel(im.time_of_separation, t_sep) <= RTOL
-    assert [e[1:] for e in res.events] == [("s", "elastic", "unloading"), ("s", "unloading", "open")]
+    assert [e[1:4] for e in res.events] == [("s", "elastic", "unloading"), ("s", "unloading", "open")]
     assert rel(res.events[1][0], t_sep) <= RTOL
 
 
@@ -134,7 +134,7 @@ def test_kelvin_contact_separates_where_the_force_vanishes(m, v0, k, zeta):
         rel=SINGLE_RUN,
         what="dynamic crush",
     )
-    assert [e[1:] for e in res.events] == [("c", "elastic", "open")]
+    assert [e[1:4] for e in res.events] == [("c", "elastic", "open")]
     # free flight after separation started from the (positive) closed-form deformation at separation
     after = res.t > t_sep
     assert after.any()
@@ -165,9 +165,9 @@ def test_bilinear_yield_onset_and_crush_by_energy(m, v0, k, fy, kh):
     # time of crush: on the hardening branch from the yield velocity
     vy = v0 * math.cos(w * t_yield)
     s_star = m * vy / fy if kh == 0 else math.atan2(vy * math.sqrt(m / kh), fy / kh) / math.sqrt(kh / m)
-    assert res.events[0][1:] == ("s", "elastic", "plastic")
+    assert res.events[0][1:4] == ("s", "elastic", "plastic")
     assert rel(res.events[0][0], t_yield) <= RTOL
-    assert res.events[1][1:] == ("s", "plastic", "unloading")
+    assert res.events[1][1:4] == ("s", "plastic", "unloading")
     im = res.impact
     assert_close_to_scale(im.dynamic_crush, crush, rel=SINGLE_RUN, what="dynamic crush")
     assert rel(im.time_of_dynamic_crush, t_yield + s_star) <= RTOL
@@ -181,7 +181,7 @@ def test_gap_contact_closes_at_gap_over_speed(gap, v0):
     im = res.impact
     assert rel(im.time_of_contact, gap / v0) <= RTOL
     assert_close_to_scale(im.impact_speed, v0, rel=SINGLE_RUN, what="impact speed")
-    assert res.events[0][1:] == ("c", "open", "elastic")
+    assert res.events[0][1:4] == ("c", "open", "elastic")
     assert rel(res.events[0][0], gap / v0) <= RTOL
     before = res.t < gap / v0
     assert_close_to_scale(res.displacement[0, before], -v0 * res.t[before], gap, SINGLE_RUN, what="free approach")
@@ -422,7 +422,7 @@ SHORT_RELOAD = NonlinearModel(
 @pytest.mark.parametrize("h", [1e-4, 5e-4])
 def test_events_do_not_depend_on_the_output_grid_short_reload(h):
     fine = simulate(SHORT_RELOAD, 0.01, 1e-6)
-    assert [(round(t, 9), e, a, b) for t, e, a, b in fine.events if 4.5e-3 < t < 4.7e-3] == [
+    assert [(round(t, 9), e, a, b) for t, e, a, b, *_ in fine.events if 4.5e-3 < t < 4.7e-3] == [
         (0.004606286, "e0", "unloading", "plastic"),
         (0.004607117, "e0", "plastic", "unloading"),
     ]
@@ -580,7 +580,7 @@ def test_separation_is_after_the_crush_when_a_light_front_body_bounces():
     )
     res = simulate(model, 0.2, 1e-4)
     im = res.impact
-    assert any(e[1:] == ("wall", "elastic", "open") and e[0] < 0.02 for e in res.events)  # the early bounce
+    assert any(e[1:4] == ("wall", "elastic", "open") and e[0] < 0.02 for e in res.events)  # the early bounce
     assert im.time_of_separation is None or im.time_of_separation >= im.time_of_dynamic_crush
     assert im.coefficient_of_restitution >= 0.0
 
