@@ -32,6 +32,11 @@ IMPACT_KEYS = (
     "time_of_separation",
     "rebound_velocity",
     "coefficient_of_restitution",
+    "permanent_crush",
+    "peak_deceleration",
+    "time_of_peak_deceleration",
+    "absorbed_energy",
+    "time_of_absorbed_energy",
 )
 MAX_LISTED_EVENTS = 200
 #: every metric key after ``<body|element|energy|impact>.``
@@ -87,7 +92,10 @@ def metrics_of(res: SimulationResult | HybridResult) -> dict[str, dict[str, Any]
         out["energy"]["plastic_final"] = float(en.plastic_total[-1])
         im = res.impact
         if im is not None:
-            out["impact"] = {k: getattr(im, k) for k in IMPACT_KEYS} | {"reference_body": im.reference_body}
+            out["impact"] = {k: getattr(im, k) for k in IMPACT_KEYS} | {
+                "absorbed_energy_by_element": im.absorbed_energy_by_element,
+                "reference_body": im.reference_body,
+            }
         out["events"] = {
             "count": len(res.events),
             "first": [

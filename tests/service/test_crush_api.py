@@ -123,6 +123,26 @@ def test_camry_preset_reproduces_the_test_it_was_derived_from(client):
     assert im["time_of_dynamic_crush"] == pytest.approx(0.0739, abs=5e-4)  # measured: 74 ms
 
 
+def test_impact_reports_the_vehicle_level_numbers(client):
+    scenario = client.get("/v1/presets/camry-2018-sdof").json()["scenario"]
+    done = run(client, scenario)
+    im = done["metrics"]["impact"]
+    v0, m = im["impact_speed"], scenario["model"]["bodies"][0]["mass"]
+    element = scenario["model"]["elements"][0]
+    k, ku = element["stiffness"], element["unloading_stiffness"]
+    # one mass on a bilinear spring: everything in closed form
+    assert_close_to_scale(im["absorbed_energy"], 0.5 * m * v0**2, rel=SINGLE_RUN, what="absorbed = kinetic")
+    assert im["absorbed_energy_by_element"] == {element["name"]: pytest.approx(im["absorbed_energy"], rel=1e-12)}
+    crush = v0 * math.sqrt(m / k)
+    assert_close_to_scale(im["permanent_crush"], crush * (1 - k / ku), crush, SINGLE_RUN, what="static crush")
+    assert_close_to_scale(im["peak_deceleration"], k * crush / m, rel=SINGLE_RUN, what="peak deceleration")
+    assert_close_to_scale(im["time_of_peak_deceleration"], im["time_of_dynamic_crush"], 0.1, SINGLE_RUN)
+    assert im["time_of_separation"] is not None and im["time_of_separation"] > im["time_of_dynamic_crush"]
+    assert done["metrics"]["elements"][element["name"]]["min_force"] >= 0.0  # no tension, clipped
+    page = client.get("/v1/simulations", params={"impact.permanent_crush_gt": 0.5}).json()
+    assert done["id"] in [s["id"] for s in page["simulations"]]
+
+
 def test_free_topology_with_crush_and_contacts_matches_the_adaptive_integrator(client):
     done = run(client, KAMAL)
     model = solver_model(Scenario.model_validate(KAMAL))
