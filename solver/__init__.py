@@ -41,7 +41,14 @@ from .crash_severity.clip import Clip, clip
 from .crash_severity.hic import HIC, hic, hic_reference
 from .crash_severity.kinematics import forward_pulse
 from .crash_severity.olc import OLC, occupant_load_criterion
-from .crash_severity.report import SEVERITY_KEYS, SeverityMetric, SeverityResult, severity
+from .crash_severity.report import (
+    ASI_CHOICES,
+    NEEDS_IMPACT_SPEED,
+    SEVERITY_KEYS,
+    SeverityMetric,
+    SeverityResult,
+    severity,
+)
 from .dispatch import simulate
 from .laws import EVENT_KINDS, STATE_NAMES, Contact, ElasticPlastic, Event, NonlinearModel
 from .modal import ModalResult, modal_analysis
@@ -132,6 +139,8 @@ __all__ = [
     "HIC",
     "OLC",
     "SEVERITY_KEYS",
+    "NEEDS_IMPACT_SPEED",
+    "ASI_CHOICES",
     "SeverityMetric",
     "SeverityResult",
     "acceleration_severity_index",

@@ -50,9 +50,9 @@ def _kinematics(t: np.ndarray, a: np.ndarray, v0: float, cfc: int | None) -> dic
     ).metrics
     return {
         "dynamic_crush": m["dynamic_crush"].value,
-        "time_of_dynamic_crush": m["dynamic_crush"].time,
+        "time_of_dynamic_crush": m["dynamic_crush"].times.get("t_peak"),
         "peak_deceleration": m["peak_deceleration"].value,
-        "time_of_peak_deceleration": m["peak_deceleration"].time,
+        "time_of_peak_deceleration": m["peak_deceleration"].times["t_peak"],
     }
 
 

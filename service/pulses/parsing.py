@@ -15,6 +15,7 @@ from solver import G0
 
 from ..kit.problems import InvalidScenario
 from ..kit.settings import Settings
+from .grid import time_order_problem
 from .schemas import PulseUpload
 
 UNITS = {"g": G0, "g's": G0, "m/s^2": 1.0, "m/s2": 1.0, "m/s**2": 1.0, "mps2": 1.0}
@@ -81,12 +82,10 @@ def check_series(t: np.ndarray, a: np.ndarray, *, where: str, settings: Settings
         raise invalid(
             f"{where}: sample {int(bad[0])} is not a finite number", f"/{where}/{int(bad[0])}", where, "not_finite"
         )
-    steps = np.flatnonzero(~(np.diff(t) > 0))
-    if steps.size:
-        i = int(steps[0]) + 1
-        raise invalid(
-            f"{where}: time is not strictly increasing at sample {i}", f"/{where}/{i}", where, "non_monotonic"
-        )
+    problem = time_order_problem(t)
+    if problem is not None:
+        i, code, message = problem
+        raise invalid(f"{where}: {message} at sample {i}", f"/{where}/{i}", where, code)
 
 
 def from_json(upload: PulseUpload, settings: Settings) -> ParsedPulse:

@@ -19,12 +19,11 @@ from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario, UnsupportedMedia
 from . import parsing
 from . import repository as repo
 from . import service as pl
-from .schemas import PulseData, PulseList, PulseResource, PulseUpload, SeverityReport
+from .schemas import PulseData, PulseList, PulseMetricsQuery, PulseResource, PulseUpload, SeverityReport
 from .severity import pulse_severity
 
 router = APIRouter(prefix="/v1/pulses", tags=["pulses"])
 PulseID = Annotated[str, Path(description="Pulse id (UUID)", max_length=64)]
-Cfc = Literal["60", "180", "600", "1000", "none"]
 UPLOAD_BODY = {
     "required": True,
     "content": {
@@ -194,35 +193,10 @@ def delete_pulse(pulse_id: PulseID, session: SessionDep) -> Response:
 
 @router.get("/{pulse_id}/metrics", response_model=SeverityReport, responses=PROBLEMS)
 def pulse_metrics(
-    pulse_id: PulseID,
-    session: SessionDep,
-    channels: Annotated[str | None, Query(description="Comma-separated channel names (default all)")] = None,
-    mean: Annotated[bool, Query(description="Also the sample-by-sample mean of the selected channels")] = False,
-    cfc: Annotated[Cfc, Query(description="CFC of the peak deceleration")] = "60",
-    integration_cfc: Annotated[
-        Cfc, Query(description="CFC before integration to velocity and crush (delta-v, crush, rebound, ESW, OLC)")
-    ] = "180",
-    clip_cfc: Annotated[Cfc, Query(description="CFC of the 3 ms clips")] = "180",
-    hic_cfc: Annotated[Cfc, Query(description="CFC of HIC15/HIC36")] = "1000",
-    asi_cfc: Annotated[Cfc, Query(description="CFC before the ASI's EN 1317 13 Hz low-pass")] = "180",
-    constants: Annotated[Literal["j211", "iso6487"], Query(description="Corner-frequency constant")] = "j211",
-    bias: Annotated[bool, Query(description="Subtract the mean of the pre-impact samples (t < 0)")] = True,
+    pulse_id: PulseID, session: SessionDep, query: Annotated[PulseMetricsQuery, Query()]
 ) -> SeverityReport:
-    """Crash-severity metrics of a stored pulse; each metric records the filter class it used."""
+    """Crash-severity metrics of a stored pulse; each metric records its filter class and named times."""
     p = pl.get(session=session, pulse_id=pulse_id)
-    wanted = [c.strip() for c in channels.split(",") if c.strip()] if channels else None
-    report = pulse_severity(
-        p,
-        channels=wanted,
-        mean=mean,
-        constants=constants,
-        bias=bias,
-        cfcs={
-            "cfc": cfc,
-            "integration_cfc": integration_cfc,
-            "clip_cfc": clip_cfc,
-            "hic_cfc": hic_cfc,
-            "asi_cfc": asi_cfc,
-        },
-    )
+    wanted = [c.strip() for c in query.channels.split(",") if c.strip()] if query.channels else None
+    report = pulse_severity(p, channels=wanted, mean=query.mean, options=query, bias=query.bias)
     return SeverityReport.model_validate(report)

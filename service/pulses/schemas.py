@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from pydantic_core import InitErrorDetails
 
 from ..kit.schemas import Strict, field_error
+from .grid import time_order_problem
 
 AccelerationUnit = Literal["g", "m/s^2"]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -36,7 +37,8 @@ class PulseUpload(Strict):
     name: str = Field("pulse", min_length=1, max_length=200, description="Free label")
     time: list[Finite] = Field(
         min_length=2,
-        description="Sample times [s], strictly increasing; t = 0 at first contact, earlier samples are pre-impact",
+        description="Sample times [s], non-decreasing; a time given twice is a jump of the acceleration at that "
+        "instant; t = 0 at first contact, earlier samples are pre-impact",
     )
     acceleration: list[Finite] = Field(
         min_length=2,
@@ -63,12 +65,10 @@ class PulseUpload(Strict):
                     len(self.acceleration),
                 )
             )
-        for i in range(1, len(self.time)):
-            if not self.time[i] > self.time[i - 1]:
-                errors.append(
-                    field_error(("time", i), "non_monotonic", "time must be strictly increasing", self.time[i])
-                )
-                break
+        problem = time_order_problem(self.time)
+        if problem is not None:
+            i, code, message = problem
+            errors.append(field_error(("time", i), code, message, self.time[i]))
         if errors:
             raise ValidationError.from_exception_data("PulseUpload", errors)
         return self
@@ -114,26 +114,103 @@ class PulseData(BaseModel):
     acceleration: dict[str, list[float]] = Field(description="Per channel, forward acceleration [m/s^2]")
 
 
+Cfc = Literal["60", "180", "600", "1000", "none"]
+#: The classes of SAE J211-1 practice for a vehicle pulse, by metric group (``filters=standard``).
+STANDARD_CLASSES: dict[str, Cfc] = {
+    "cfc": "60",
+    "integration_cfc": "180",
+    "clip_cfc": "180",
+    "hic_cfc": "1000",
+    "asi_cfc": "180",
+}
+
+
+class SeverityOptions(Strict):
+    """How a pulse is filtered and which ASI method is used; an explicit class overrides ``filters``."""
+
+    filters: Literal["standard", "none"] = Field(
+        "standard",
+        description="Default of every *_cfc: 'standard' (CFC 60 peak, 180 integration, clips and ASI, 1000 HIC) "
+        "or 'none' (every metric from the unfiltered record)",
+    )
+    cfc: Cfc | None = Field(None, description="CFC [Hz class] of the peak deceleration (default by `filters`)")
+    integration_cfc: Cfc | None = Field(
+        None, description="CFC before integration to velocity and crush: delta-v, crush, rebound, ESW, OLC"
+    )
+    clip_cfc: Cfc | None = Field(None, description="CFC of the 3 ms clips")
+    hic_cfc: Cfc | None = Field(None, description="CFC of HIC15/HIC36")
+    asi_cfc: Cfc | None = Field(None, description="CFC before the ASI's EN 1317 filter or average")
+    asi_method: Literal["auto", "en1317-2010", "en1317-1998"] = Field(
+        "auto",
+        description="ASI filtering: EN 1317-1:2010 (13 Hz low pass), :1998 (50 ms moving average), or 'auto' "
+        "(2010 on a uniform grid fine enough for the filter, else 1998); the metric reports which and why",
+    )
+    constants: Literal["j211", "iso6487"] = Field("j211", description="CFC corner-frequency constants")
+
+    def classes(self) -> dict[str, int | None]:
+        """The class of each metric group (None: unfiltered)."""
+        out: dict[str, int | None] = {}
+        for name, standard in STANDARD_CLASSES.items():
+            raw = getattr(self, name) or (standard if self.filters == "standard" else "none")
+            out[name] = None if raw == "none" else int(raw)
+        return out
+
+
+class PulseMetricsQuery(SeverityOptions):
+    """Query of ``GET /v1/pulses/{id}/metrics``."""
+
+    channels: str | None = Field(None, max_length=2000, description="Comma-separated channel names (default all)")
+    mean: bool = Field(False, description="Also the sample-by-sample mean of the selected channels")
+    bias: bool = Field(True, description="Subtract the mean of the pre-impact samples (t < 0)")
+
+
+class SimulationSeverityQuery(SeverityOptions):
+    """Query of ``GET /v1/simulations/{id}/severity``: unfiltered by default, the solution being exact."""
+
+    filters: Literal["standard", "none"] = Field(
+        "none",
+        description="Default of every *_cfc: 'none' (the exact solution, unfiltered) or 'standard' (CFC 60 peak, "
+        "180 integration, clips and ASI, 1000 HIC)",
+    )
+    body: str | None = Field(
+        None, max_length=100, description="Body whose pulse is measured (default: the impact reference body)"
+    )
+
+
 class SeverityMetricModel(BaseModel):
-    """One crash-severity metric and the filter it was computed at."""
+    """One crash-severity metric, the filter it was computed at and its named times."""
 
     model_config = ConfigDict(extra="allow")
 
-    value: float | None = Field(description="Value in `unit`; null when the record does not define it")
-    unit: str
+    value: float | None = Field(description="Value in `unit`; null when the record does not define it (`reason`)")
+    unit: str = Field(description="SI unit of `value`")
     cfc: float | None = Field(description="SAE J211 channel frequency class used; null = unfiltered")
-    time: float | None = Field(None, description="Time of the value [s], where it has one")
+    times: dict[str, float] = Field(
+        default_factory=dict,
+        description="Named times [s]: t_peak (where the value occurs), t_start/t_end (a window: 3 ms clip, HIC, "
+        "ASI average, end of record), t1/t2 (OLC free flight and restraint phases)",
+    )
+    extra: dict[str, Any] = Field(default_factory=dict, description="Further details (class, filter, ASI method)")
+    reason: str | None = Field(None, description="Why `value` is null, when it is")
+    source: Literal["exact", "samples"] = Field(
+        "samples",
+        description="'exact': from the exact solution between samples (an unfiltered simulated body); 'samples': "
+        "from the piecewise-linear interpolant of the samples",
+    )
 
 
 class SeverityReport(BaseModel):
     """Crash-severity metrics of one or more pulses (measured channels, their mean, or a simulated body)."""
 
     source: dict[str, str] = Field(description="What was measured: pulse or simulation id, body")
-    impact_speed: float = Field(description="Speed at t = 0 toward the obstacle [m/s]")
+    impact_speed: float | None = Field(
+        description="Speed at t = 0 toward the obstacle [m/s]; null for a run with no impact (a force pulse), "
+        "which omits the metrics that need one"
+    )
     settings: dict[str, Any] = Field(description="Filter classes, corner constants and bias removal used")
     channels: dict[str, dict[str, SeverityMetricModel]] = Field(
-        description="Per channel (or 'mean'): peak_deceleration [m/s^2], delta_v [m/s], time_of_zero_velocity "
-        "[s], dynamic_crush [m], rebound_velocity [m/s], coefficient_of_restitution [-], "
-        "equivalent_square_wave [m/s^2], olc [m/s^2], clip3ms_continuous/cumulative [m/s^2], "
-        "hic15/hic36 [-], asi [-]"
+        description="Per channel (or 'mean'): peak_deceleration [m/s^2], delta_v (largest change) and "
+        "delta_v_end (change to the end of the record) [m/s], time_of_zero_velocity [s], dynamic_crush [m], "
+        "rebound_velocity [m/s], coefficient_of_restitution [-], equivalent_square_wave [m/s^2], olc [m/s^2], "
+        "clip3ms_continuous/cumulative [m/s^2], hic15/hic36 [-], asi [-]"
     )

@@ -19,7 +19,7 @@ from ..kit.jobs import TERMINAL, JobState
 from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario
 from ..kit.settings import Settings
-from ..pulses.schemas import SeverityReport
+from ..pulses.schemas import SeverityReport, SimulationSeverityQuery
 from . import repository as repo
 from . import service as svc
 from .build import Run
@@ -167,46 +167,13 @@ def get_timeseries(
     return FastJSON({"time": t, "channels": data})
 
 
-Cfc = Literal["60", "180", "600", "1000", "none"]
-
-
 @router.get("/{sim_id}/severity", response_model=SeverityReport, responses=PROBLEMS)
 def get_severity(
-    sim_id: SimulationID,
-    session: SessionDep,
-    body: Annotated[
-        str | None,
-        Query(
-            max_length=100,
-            description="Body whose pulse is measured (default: the impact reference body, else chassis)",
-        ),
-    ] = None,
-    cfc: Annotated[
-        Cfc, Query(description="CFC of the peak deceleration (default unfiltered: the solution is exact)")
-    ] = "none",
-    integration_cfc: Annotated[Cfc, Query(description="CFC before integration")] = "none",
-    clip_cfc: Annotated[Cfc, Query(description="CFC of the 3 ms clips")] = "none",
-    hic_cfc: Annotated[Cfc, Query(description="CFC of HIC15/HIC36")] = "none",
-    asi_cfc: Annotated[Cfc, Query(description="CFC before the ASI's EN 1317 13 Hz low-pass")] = "none",
-    constants: Annotated[Literal["j211", "iso6487"], Query(description="Corner-frequency constant")] = "j211",
+    sim_id: SimulationID, session: SessionDep, query: Annotated[SimulationSeverityQuery, Query()]
 ) -> SeverityReport:
     """Crash-severity metrics of a simulated body, as for a measured pulse (forward axis, t = 0 at the start)."""
     sim = svc.get_simulation(session=session, sim_id=sim_id)
-    return SeverityReport.model_validate(
-        svc.simulation_severity(
-            session=session,
-            sim=sim,
-            body=body,
-            constants=constants,
-            cfcs={
-                "cfc": cfc,
-                "integration_cfc": integration_cfc,
-                "clip_cfc": clip_cfc,
-                "hic_cfc": hic_cfc,
-                "asi_cfc": asi_cfc,
-            },
-        )
-    )
+    return SeverityReport.model_validate(svc.simulation_severity(session=session, sim=sim, query=query))
 
 
 @router.delete("/{sim_id}", status_code=204, responses=PROBLEMS)

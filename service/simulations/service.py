@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import re
 import uuid
@@ -18,7 +19,8 @@ from ..kit.jobs import TERMINAL, JobState
 from ..kit.problems import IdempotencyConflict, InvalidScenario, NotFound, NotReady
 from ..kit.runner import JobContext, JobFailed, JobKind
 from ..kit.settings import Settings
-from ..pulses.severity import severity_report, simulation_series
+from ..pulses.schemas import SimulationSeverityQuery
+from ..pulses.severity import exact_body_metrics, severity_report
 from . import repository as repo
 from . import worker
 from .build import Run, build_run, canonical_hash, solver_model
@@ -261,36 +263,49 @@ def body_names(*, session: Session, sim: Simulation) -> list[str]:
     return [c.removesuffix(".displacement") for c in channels if c.endswith(".displacement")]
 
 
-def simulation_severity(
-    *, session: Session, sim: Simulation, body: str | None, cfcs: dict[str, str], constants: str
-) -> dict[str, Any]:
-    """Crash-severity metrics of a simulated body's pulse (default: the impact reference body, else chassis)."""
+def simulation_severity(*, session: Session, sim: Simulation, query: SimulationSeverityQuery) -> dict[str, Any]:
+    """Crash-severity metrics of a simulated body's pulse (default: the impact reference body, else chassis).
+
+    Unfiltered, the peaks come from the run's exact metrics; a run with no impact (a force pulse) has no impact
+    speed and omits the metrics that need one.
+    """
     if sim.state != JobState.succeeded:
         raise NotReady(f"simulation {sim.id} is {sim.state.value}")
     names = body_names(session=session, sim=sim)
+    impact = (sim.metrics or {}).get("impact")
+    body = query.body
     if body is None:
-        ref = ((sim.metrics or {}).get("impact") or {}).get("reference_body")
+        ref = (impact or {}).get("reference_body")
         body = ref if ref in names else ("chassis" if "chassis" in names else names[-1])
     if body not in names:
+        close = difflib.get_close_matches(body, names, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
         raise InvalidScenario(
-            f"no body {body!r}",
+            f"no body {body!r}{hint}",
             errors=[
                 {
                     "source": "query",
                     "pointer": "/body",
                     "field": "body",
-                    "detail": f"the model's bodies are {names}",
+                    "detail": f"the model's bodies are {names}{hint}",
                     "code": "unknown_body",
                 }
             ],
         )
-    t, data = timeseries(session=session, sim=sim, channels=[f"{body}.acceleration", f"{body}.velocity"])
-    t, a, v0 = simulation_series(data, t, body)
+    quantities = ("acceleration", "velocity", "displacement")
+    t, data = timeseries(session=session, sim=sim, channels=[f"{body}.{q}" for q in quantities])
+    a, v, x = (np.asarray(data[f"{body}.{q}"], dtype=float) for q in quantities)
+    exact = exact_body_metrics(
+        (sim.metrics or {})[body],
+        query.classes(),
+        first={"velocity": float(v[0]), "displacement": float(x[0])},
+        last_velocity=float(v[-1]),
+    )
     return severity_report(
-        {body: (t, a)},
-        impact_speed=v0,
-        cfcs=cfcs,
-        constants=constants,
+        {body: (np.asarray(t, dtype=float), -a)},
+        impact_speed=None if impact is None else float(-v[0]),
+        options=query,
         bias=False,
         source={"simulation": sim.id, "body": body},
+        exact={body: exact},
     )

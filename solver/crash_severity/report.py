@@ -28,10 +28,25 @@ from .olc import occupant_load_criterion
 
 Array = NDArray[np.float64]
 
+#: The metrics that need an impact speed, omitted when there is none (a force-pulse run).
+NEEDS_IMPACT_SPEED: frozenset[str] = frozenset(
+    (
+        "time_of_zero_velocity",
+        "dynamic_crush",
+        "rebound_velocity",
+        "coefficient_of_restitution",
+        "equivalent_square_wave",
+        "olc",
+    )
+)
+#: How :func:`severity` picks the ASI method.
+ASI_CHOICES: tuple[str, ...] = ("auto", *ASI_METHODS)
+
 #: Names of the metrics of :func:`severity`, in order.
 SEVERITY_KEYS: tuple[str, ...] = (
     "peak_deceleration",
     "delta_v",
+    "delta_v_end",
     "time_of_zero_velocity",
     "dynamic_crush",
     "rebound_velocity",
@@ -55,23 +70,28 @@ class SeverityMetric:
     name : str
         One of ``SEVERITY_KEYS``.
     value : float or None
-        The metric in ``unit``; None when it does not exist for this record (e.g. no zero velocity).
+        The metric in ``unit``; None when it does not exist for this record (``reason`` says why).
     unit : str
         SI unit ("m/s^2", "m/s", "m", "s", or "1" for dimensionless).
     cfc : int, float or None
         The channel frequency class of the signal it was computed from (None: unfiltered).
-    time : float or None
-        When it occurs [s], if it has a time.
+    times : dict of str to float
+        Its named times [s]: ``t_peak`` (where a peak value occurs), ``t_start``/``t_end`` (a window: the 3 ms
+        clip, the HIC window, the ASI's 50 ms average, the end of the record for ``delta_v_end``), ``t1``/``t2``
+        (the OLC's free flight and restraint phases).
     extra : dict
-        Further JSON-ready details (window ends, class, filter).
+        Further JSON-ready details (class, filter, method and how it was chosen).
+    reason : str or None
+        Why the value is None, when it is.
     """
 
     name: str
     value: float | None
     unit: str
     cfc: int | float | None
-    time: float | None = None
+    times: dict[str, float] = field(default_factory=dict)
     extra: dict[str, object] = field(default_factory=dict)
+    reason: str | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Plain JSON-ready dict."""
@@ -80,8 +100,9 @@ class SeverityMetric:
             "value": self.value,
             "unit": self.unit,
             "cfc": self.cfc,
-            "time": self.time,
+            "times": dict(self.times),
             "extra": dict(self.extra),
+            "reason": self.reason,
         }
 
 
@@ -92,14 +113,15 @@ class SeverityResult:
     Attributes
     ----------
     metrics : dict of str to SeverityMetric
-    impact_speed : float
-        ``v0`` [m/s].
+        Every name of ``SEVERITY_KEYS``, less ``NEEDS_IMPACT_SPEED`` when there is no impact speed.
+    impact_speed : float or None
+        ``v0`` [m/s]; None for a record with no impact (a force-pulse run).
     constants : str
         The CFC corner constants used ("j211" or "iso6487").
     """
 
     metrics: dict[str, SeverityMetric]
-    impact_speed: float
+    impact_speed: float | None
     constants: str
 
     def __getitem__(self, name: str) -> SeverityMetric:
@@ -114,25 +136,39 @@ class SeverityResult:
         }
 
 
-def _opt(x: float | np.floating | None) -> float | None:
-    """``x`` as a float, None kept."""
-    return None if x is None else float(x)
-
-
 def _cfc_arg(name: str, value: object) -> float | None:
     """A checked CFC [Hz], None kept (unfiltered)."""
     return None if value is None else checked_scalar(name, value, positive=True)
 
 
+def _is_uniform(t: Array) -> bool:
+    """Whether ``t`` is uniformly sampled to 1e-6 relative."""
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    return bool(dt > 0 and np.max(np.abs(np.diff(t) - dt)) <= 1e-6 * dt)
+
+
 def _uniform_dt(t: Array) -> float:
     """The uniform sample interval of ``t``, or a ValueError (filters need one)."""
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+    if not _is_uniform(t):
         raise ValueError(
             "t must be uniformly sampled (to 1e-6 relative) when a signal is filtered; "
             "pass cfc=None for every channel and asi_method='en1317-1998' for a non-uniform record"
         )
-    return float(dt)
+    return float((t[-1] - t[0]) / (t.size - 1))
+
+
+def _asi_choice(t: Array, asi_method: str) -> tuple[str, str]:
+    """The ASI method to use and how it was chosen."""
+    if asi_method != "auto":
+        return asi_method, "requested"
+    if not _is_uniform(t):
+        return "en1317-1998", "auto: the record is not uniformly sampled, so no 13 Hz filter"
+    dt = float((t[-1] - t[0]) / (t.size - 1))
+    try:
+        butterworth_lowpass(ASI_FILTER_HZ, dt, "dt")
+    except ValueError:
+        return "en1317-1998", f"auto: a {dt:g} s sample interval is too coarse for the 13 Hz filter"
+    return "en1317-2010", "auto: uniformly sampled"
 
 
 # the public API: one keyword-only argument per filter class and option
@@ -140,13 +176,13 @@ def severity(  # noqa: PLR0913 (see above)
     t: ArrayLike,
     a: ArrayLike,
     *,
-    impact_speed: float,
+    impact_speed: float | None,
     cfc: float | None = 60,
     integration_cfc: float | None = 180,
     clip_cfc: float | None = 180,
     hic_cfc: float | None = 1000,
     asi_cfc: float | None = 180,
-    asi_method: Literal["en1317-2010", "en1317-1998"] = "en1317-2010",
+    asi_method: Literal["auto", "en1317-2010", "en1317-1998"] = "auto",
     constants: str = "j211",
     padding: Padding = "odd",
     pad_time: float = 0.01,
@@ -156,32 +192,37 @@ def severity(  # noqa: PLR0913 (see above)
     The whole record is filtered once per distinct CFC (:func:`solver.cfc_filter`), then every metric is
     computed from ``t = 0`` on, exactly for the piecewise-linear interpolant of its signal:
 
-    - ``cfc``: ``peak_deceleration`` (max of ``-a``) and its time;
-    - ``integration_cfc``: ``v = v0 + int a``, ``x = int v`` (:func:`solver.integrate`), and
-      ``delta_v = v0 - min v``; ``time_of_zero_velocity`` (first root of ``v``; None if never);
-      ``dynamic_crush = max x`` and its time; ``rebound_velocity = max(0, -min v after the crush)``;
-      ``coefficient_of_restitution = rebound / v0``; ``equivalent_square_wave = v0^2 / (2 dynamic_crush)``,
-      the constant deceleration that stops ``v0`` in the dynamic crush; ``olc``
-      (:func:`occupant_load_criterion`);
-    - ``clip_cfc``: ``clip3ms_continuous`` and ``clip3ms_cumulative`` of ``-a`` (:func:`clip`);
-    - ``hic_cfc``: ``hic15`` and ``hic36`` of ``|a| / G0`` (:func:`hic`);
-    - ``asi_cfc``: ``asi`` (:func:`acceleration_severity_index`, x-axis limit 12 g). With
-      ``asi_method="en1317-2010"`` (default) the signal is further low-passed at 13 Hz (two passes of the
-      two-pole Butterworth, ends padded by 0.5 s) and not averaged; ``"en1317-1998"`` takes the 50 ms
-      moving average instead.
+    - ``cfc``: ``peak_deceleration`` (max of ``-a``) at ``t_peak``;
+    - ``integration_cfc``: ``v = v0 + int a``, ``x = int v`` (:func:`solver.integrate`); ``delta_v = v0 - min
+      v``, the largest loss of forward speed, at ``t_peak``; ``delta_v_end = v0 - v(end)``, the change to the
+      end of the record (``t_end``); and, with an impact speed: ``time_of_zero_velocity`` (first root of
+      ``v``; None if never), ``dynamic_crush = max x`` at ``t_peak``, ``rebound_velocity = max(0, -min v after
+      the crush)`` at ``t_peak``, ``coefficient_of_restitution = rebound / v0``, ``equivalent_square_wave =
+      v0^2 / (2 dynamic_crush)`` (the constant deceleration that stops ``v0`` in the dynamic crush) and
+      ``olc`` (:func:`occupant_load_criterion`, phases ``t1``, ``t2``);
+    - ``clip_cfc``: ``clip3ms_continuous`` (window ``t_start``, ``t_end``) and ``clip3ms_cumulative`` of
+      ``-a`` (:func:`clip`);
+    - ``hic_cfc``: ``hic15`` and ``hic36`` of ``|a| / G0`` (:func:`hic`), window ``t_start``, ``t_end``;
+    - ``asi_cfc``: ``asi`` (:func:`acceleration_severity_index`, x-axis limit 12 g) at ``t_peak``. With
+      ``"en1317-2010"`` the signal is further low-passed at 13 Hz (two passes of the two-pole Butterworth,
+      ends padded by 0.5 s) and not averaged; ``"en1317-1998"`` takes the 50 ms moving average instead (window
+      ``t_start``, ``t_end``); ``"auto"`` takes 2010 for a uniformly sampled record fine enough for the filter
+      and 1998 otherwise. ``extra`` names the method and how it was chosen; where the method cannot be applied
+      (a record too coarse for the filter, or shorter than the average), the value is None with a reason.
 
     Parameters
     ----------
     t : array_like, shape (n,)
-        Sample times [s], non-decreasing, ``t[0] <= 0 < t[-1]``; uniform (to 1e-6 relative) when
-        anything is filtered.
+        Sample times [s], non-decreasing (a repeated time is a jump), ``t[0] <= 0 < t[-1]``; uniform (to 1e-6
+        relative) when anything is filtered.
     a : array_like, shape (n,)
         Forward acceleration [m/s^2] (negative in a frontal crash), bias already removed.
-    impact_speed : float
-        ``v0 >= 0`` [m/s].
+    impact_speed : float or None
+        ``v0 >= 0`` [m/s]; None for a record with no impact speed (a force-pulse run): its velocity starts at 0
+        and the metrics of ``NEEDS_IMPACT_SPEED`` are omitted.
     cfc, integration_cfc, clip_cfc, hic_cfc, asi_cfc : float or None
         Channel frequency classes [Hz]; None is unfiltered.
-    asi_method : {"en1317-2010", "en1317-1998"}
+    asi_method : {"auto", "en1317-2010", "en1317-1998"}
         ASI filtering, see above.
     constants : {"j211", "iso6487"}
         CFC corner constants (:func:`solver.cfc_coefficients`).
@@ -193,8 +234,9 @@ def severity(  # noqa: PLR0913 (see above)
     Returns
     -------
     SeverityResult
-        ``metrics[name]`` for every name of ``SEVERITY_KEYS``; a metric that does not exist for the record
-        (no zero velocity, no OLC before the end) has value None.
+        ``metrics[name]`` for every name of ``SEVERITY_KEYS`` (less ``NEEDS_IMPACT_SPEED`` with no impact
+        speed); a metric that does not exist for the record (no zero velocity, no OLC before the end) has value
+        None.
 
     Raises
     ------
@@ -208,18 +250,20 @@ def severity(  # noqa: PLR0913 (see above)
     >>> t = np.array([-0.01, 0.0, 0.1, 0.1, 0.2])  # 156 m/s^2 for 0.1 s, unfiltered
     >>> a = np.array([0.0, -156.0, -156.0, 0.0, 0.0])
     >>> r = severity(t, a, impact_speed=15.6, cfc=None, integration_cfc=None, clip_cfc=None, hic_cfc=None,
-    ...              asi_cfc=None, asi_method="en1317-1998")
+    ...              asi_cfc=None)
     >>> round(r["dynamic_crush"].value, 12), round(r["equivalent_square_wave"].value, 9), r["delta_v"].cfc
     (0.78, 156.0, None)
+    >>> r["asi"].extra["method"], round(r["dynamic_crush"].times["t_peak"], 12)
+    ('en1317-1998', 0.1)
     """
     tt, aa = checked_series(t, a, "a")
-    v0 = checked_scalar("impact_speed", impact_speed, nonnegative=True)
+    v0 = None if impact_speed is None else checked_scalar("impact_speed", impact_speed, nonnegative=True)
     if constants not in CORNER_CONSTANTS:
         raise ValueError(f"constants must be one of {sorted(CORNER_CONSTANTS)}, got {constants!r}")
     if padding not in PADDINGS:
         raise ValueError(f"padding must be one of {PADDINGS}, got {padding!r}")
-    if asi_method not in ASI_METHODS:
-        raise ValueError(f"asi_method must be one of {ASI_METHODS}, got {asi_method!r}")
+    if asi_method not in ASI_CHOICES:
+        raise ValueError(f"asi_method must be one of {ASI_CHOICES}, got {asi_method!r}")
     if not (tt[0] <= 0.0 < tt[-1]):
         raise ValueError(f"t must contain first contact t = 0 (t[0] <= 0 < t[-1]), got [{tt[0]:g}, {tt[-1]:g}]")
     classes = {
@@ -232,7 +276,8 @@ def severity(  # noqa: PLR0913 (see above)
             ("asi_cfc", asi_cfc),
         )
     }
-    needs_dt = any(c is not None for c in classes.values()) or asi_method == "en1317-2010"
+    method, chosen = _asi_choice(tt, asi_method)
+    needs_dt = any(c is not None for c in classes.values()) or method == "en1317-2010"
     dt = _uniform_dt(tt) if needs_dt else 0.0
     filtered: dict[float | None, Array] = {None: aa}
     for name, c in classes.items():
@@ -246,8 +291,8 @@ def severity(  # noqa: PLR0913 (see above)
         raise ValueError(f"t must extend at least 3 ms after t = 0, got {tz[-1]:g} s")
     signals = _Signals(tt, tz, filtered, classes)
     out = [*_kinematic_metrics(signals, v0), *_clip_and_hic_metrics(signals)]
-    out.append(_asi_metric(signals, asi_method, dt, padding))
-    metrics = {m.name: SeverityMetric(m.name, _opt(m.value), m.unit, m.cfc, _opt(m.time), m.extra) for m in out}
+    out.append(_asi_metric(signals, method, chosen, dt, padding))
+    metrics = {m.name: m for m in out if v0 is not None or m.name not in NEEDS_IMPACT_SPEED}
     return SeverityResult(metrics, v0, constants)
 
 
@@ -270,21 +315,35 @@ class _Signals:
         return None if c is None else (int(c) if float(c).is_integer() else c)
 
 
-def _kinematic_metrics(sg: _Signals, v0: float) -> list[SeverityMetric]:
+def _times(**named: float | None) -> dict[str, float]:
+    """The named times that exist, as floats."""
+    return {k: float(v) for k, v in named.items() if v is not None}
+
+
+def _metric(name: str, value: float | None, unit: str, cfc: float | None, **times: float | None) -> SeverityMetric:
+    """A metric with its named times."""
+    return SeverityMetric(name, None if value is None else float(value), unit, cfc, _times(**times))
+
+
+def _kinematic_metrics(sg: _Signals, v0: float | None) -> list[SeverityMetric]:
     """Peak deceleration, then the metrics of the integrated pulse: delta-v to OLC."""
     tz = sg.tz
     d = -sg.pulse("cfc")
     k = int(np.argmax(d))
-    out = [SeverityMetric("peak_deceleration", float(d[k]), "m/s^2", sg.cfc_of("cfc"), float(tz[k]))]
+    out = [_metric("peak_deceleration", d[k], "m/s^2", sg.cfc_of("cfc"), t_peak=tz[k])]
     ci = sg.cfc_of("integration_cfc")
     a_int = sg.pulse("integration_cfc")
-    v, x = integrate(tz, a_int, v0=v0)
+    start = 0.0 if v0 is None else v0
+    v, x = integrate(tz, a_int, v0=start)
     kin = Kinematics(tz, a_int, v, x)
-    vtol = 1e-12 * max(v0, float(np.abs(v).max()))
+    vtol = 1e-12 * max(start, float(np.abs(v).max()))
     vmin, tvmin = kin.v_min()
-    out.append(SeverityMetric("delta_v", v0 - vmin, "m/s", ci, tvmin))
+    out.append(_metric("delta_v", start - vmin, "m/s", ci, t_peak=tvmin))
+    out.append(_metric("delta_v_end", start - v[-1], "m/s", ci, t_end=tz[-1]))
+    if v0 is None:
+        return out
     tzv = kin.first_zero(vtol)
-    out.append(SeverityMetric("time_of_zero_velocity", tzv, "s", ci, tzv))
+    out.append(_metric("time_of_zero_velocity", tzv, "s", ci))
     crush: float | None = None
     t_crush: float | None = None
     rebound: float | None = None
@@ -297,23 +356,17 @@ def _kinematic_metrics(sg: _Signals, v0: float) -> list[SeverityMetric]:
             rebound = 0.0
         else:
             t_rebound = tafter
-    out.append(SeverityMetric("dynamic_crush", crush, "m", ci, t_crush))
-    out.append(SeverityMetric("rebound_velocity", rebound, "m/s", ci, t_rebound))
+    out.append(_metric("dynamic_crush", crush, "m", ci, t_peak=t_crush))
+    out.append(_metric("rebound_velocity", rebound, "m/s", ci, t_peak=t_rebound))
     cor = rebound / v0 if rebound is not None and v0 > 0 else None
-    out.append(SeverityMetric("coefficient_of_restitution", cor, "1", ci))
+    out.append(_metric("coefficient_of_restitution", cor, "1", ci))
     esw = v0 * v0 / (2 * crush) if crush is not None and crush > 0 else None
-    out.append(SeverityMetric("equivalent_square_wave", esw, "m/s^2", ci))
+    out.append(_metric("equivalent_square_wave", esw, "m/s^2", ci))
     olc = occupant_load_criterion(tz, v, x, v0=v0) if v0 > 0 else None
-    out.append(
-        SeverityMetric(
-            "olc",
-            None if olc is None else olc.value,
-            "m/s^2",
-            ci,
-            None if olc is None else olc.t2,
-            {} if olc is None else {"t1": olc.t1, "t2": olc.t2},
-        )
-    )
+    if olc is None:
+        out.append(_metric("olc", None, "m/s^2", ci))
+    else:
+        out.append(_metric("olc", olc.value, "m/s^2", ci, t1=olc.t1, t2=olc.t2))
     return out
 
 
@@ -323,45 +376,35 @@ def _clip_and_hic_metrics(sg: _Signals) -> list[SeverityMetric]:
     cc = sg.cfc_of("clip_cfc")
     cl = clip(tz, -sg.pulse("clip_cfc"), duration=0.003)
     out = [
-        SeverityMetric(
-            "clip3ms_continuous",
-            cl.continuous,
-            "m/s^2",
-            cc,
-            cl.t_start,
-            {"t_start": cl.t_start, "t_end": cl.t_start + cl.duration},
-        ),
-        SeverityMetric("clip3ms_cumulative", cl.cumulative, "m/s^2", cc),
+        _metric("clip3ms_continuous", cl.continuous, "m/s^2", cc, t_start=cl.t_start, t_end=cl.t_start + cl.duration),
+        _metric("clip3ms_cumulative", cl.cumulative, "m/s^2", cc),
     ]
     ch = sg.cfc_of("hic_cfc")
     a_g = sg.pulse("hic_cfc") / G0
     for name, w in (("hic15", 0.015), ("hic36", 0.036)):
         r = hic(tz, a_g, window=w)
-        out.append(SeverityMetric(name, r.value, "1", ch, r.t1, {"t1": r.t1, "t2": r.t2, "window": w}))
+        m = _metric(name, r.value, "1", ch, t_start=r.t1, t_end=r.t2)
+        out.append(SeverityMetric(m.name, m.value, m.unit, m.cfc, m.times, {"window": w}))
     return out
 
 
-def _asi_metric(sg: _Signals, asi_method: str, dt: float, padding: str) -> SeverityMetric:
+def _asi_metric(sg: _Signals, method: str, chosen: str, dt: float, padding: str) -> SeverityMetric:
     """The ASI by the method of EN 1317-1:2010 (13 Hz low pass) or :1998 (50 ms moving average)."""
     ca = sg.cfc_of("asi_cfc")
     a_asi = sg.filtered[sg.classes["asi_cfc"]]
-    if asi_method == "en1317-2010":
-        b13, a13 = butterworth_lowpass(ASI_FILTER_HZ, dt, "the ASI's 13 Hz filter with dt")
-        a_asi = forward_backward(a_asi, b13, a13, dt, padding, 0.5)
-        asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=None)
-        extra: dict[str, object] = {
-            "class": asi.class_,
-            "filter": "EN1317 13 Hz",
-            "method": asi_method,
-            "limit": ASI_LIMITS["x"],
-        }
-    else:
-        asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=0.05)
-        extra = {
-            "class": asi.class_,
-            "filter": "EN1317 50 ms moving average",
-            "method": asi_method,
-            "limit": ASI_LIMITS["x"],
-            "window_end": asi.time + 0.05,
-        }
-    return SeverityMetric("asi", asi.value, "1", ca, asi.time, extra)
+    extra: dict[str, object] = {"method": method, "method_choice": chosen, "limit": ASI_LIMITS["x"]}
+    try:
+        if method == "en1317-2010":
+            b13, a13 = butterworth_lowpass(ASI_FILTER_HZ, dt, "the ASI's 13 Hz filter with dt")
+            a_asi = forward_backward(a_asi, b13, a13, dt, padding, 0.5)
+            asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=None)
+            times = _times(t_peak=asi.time)
+            extra["filter"] = "EN1317 13 Hz"
+        else:
+            asi = acceleration_severity_index(*from_zero(sg.t, a_asi), average=0.05)
+            times = _times(t_start=asi.time, t_end=asi.time + 0.05)
+            extra["filter"] = "EN1317 50 ms moving average"
+    except ValueError as exc:
+        return SeverityMetric("asi", None, "1", ca, {}, extra, f"{method} cannot be applied to this record: {exc}")
+    extra["class"] = asi.class_
+    return SeverityMetric("asi", float(asi.value), "1", ca, times, extra)

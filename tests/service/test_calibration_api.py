@@ -56,7 +56,7 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
     # the fitted model reproduces the measured dynamic crush within 3 % and its time within 5 %
     sim = res["metrics"]["simulated"]
     assert sim["dynamic_crush"] == pytest.approx(truth["value"], rel=0.03)
-    assert sim["time_of_dynamic_crush"] == pytest.approx(truth["time"], rel=0.05)
+    assert sim["time_of_dynamic_crush"] == pytest.approx(truth["times"]["t_peak"], rel=0.05)
     assert_close_to_scale(res["metrics"]["measured"]["dynamic_crush"], truth["value"], rel=SAME, what="measured crush")
     # and the fitted scenario runs as a simulation with the same answer
     fitted = res["fitted_scenario"]
@@ -67,7 +67,7 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
     assert run["state"] == "succeeded"
     im = run["metrics"]["impact"]
     assert im["dynamic_crush"] == pytest.approx(truth["value"], rel=0.03)
-    assert im["time_of_dynamic_crush"] == pytest.approx(truth["time"], rel=0.05)
+    assert im["time_of_dynamic_crush"] == pytest.approx(truth["times"]["t_peak"], rel=0.05)
     listed = client.get("/v1/calibrations").json()["calibrations"]
     assert [c["id"] for c in listed] == [done["id"]]
     assert client.delete(f"/v1/calibrations/{done['id']}").status_code == 204

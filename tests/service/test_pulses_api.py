@@ -303,19 +303,18 @@ def test_simulation_severity_matches_the_exact_impact_metrics(client):
     assert s["source"] == {"simulation": sim["id"], "body": "chassis"}
     assert_close_to_scale(s["impact_speed"], 15.6, rel=SAME, what="impact speed")
     c = s["channels"]["chassis"]
-    im = sim["metrics"]["impact"]
-    # integrating the sampled (0.1 ms) acceleration recovers the exact event-located crush and rebound
-    assert_close_to_scale(c["dynamic_crush"]["value"], im["dynamic_crush"], rel=1e-4, what="crush (0.1 ms samples)")
+    im, exact = sim["metrics"]["impact"], sim["metrics"]["chassis"]
+    # one answer per quantity: unfiltered, the peaks are the run's exact metrics
+    assert c["peak_deceleration"]["cfc"] is None and c["peak_deceleration"]["source"] == "exact"
+    assert c["peak_deceleration"]["value"] == exact["max_acceleration"] == im["peak_deceleration"]
+    assert c["peak_deceleration"]["times"] == {"t_peak": exact["t_max_acceleration"]}
+    assert_close_to_scale(c["dynamic_crush"]["value"], im["dynamic_crush"], rel=SAME, what="crush, exact")
+    assert c["dynamic_crush"]["source"] == "exact"
+    assert c["dynamic_crush"]["times"]["t_peak"] == pytest.approx(im["time_of_dynamic_crush"], abs=1e-9)
+    assert_close_to_scale(c["delta_v"]["value"], 15.6 + exact["max_velocity"], 15.6, SAME, what="delta-v, exact")
+    # the time of zero velocity is found on the samples' interpolant, and says so
+    assert c["time_of_zero_velocity"]["source"] == "samples"
     assert c["time_of_zero_velocity"]["value"] == pytest.approx(im["time_of_dynamic_crush"], abs=2e-4)
-    assert_close_to_scale(c["rebound_velocity"]["value"], im["rebound_velocity"], rel=1e-3, what="rebound (samples)")
-    assert c["peak_deceleration"]["cfc"] is None
-    assert_not_above(
-        c["peak_deceleration"]["value"],
-        sim["metrics"]["chassis"]["max_acceleration"],
-        sim["metrics"]["chassis"]["max_acceleration"],
-        SINGLE_RUN,
-        what="sampled peak, exact peak",
-    )
     filtered = client.get(f"/v1/simulations/{sim['id']}/severity", params={"cfc": "60"}).json()
     assert filtered["channels"]["chassis"]["peak_deceleration"]["cfc"] == 60
     bumper = client.get(f"/v1/simulations/{sim['id']}/severity", params={"body": "bumper_beam"}).json()

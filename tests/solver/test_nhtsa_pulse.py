@@ -147,6 +147,20 @@ def test_the_record(test_10146):
         assert abs(remove_bias(t, a)[1]) < 0.5 * G0
 
 
+#: which named time each pinned time is
+PINNED_TIME = {
+    "peak_deceleration": "t_peak",
+    "delta_v": "t_peak",
+    "dynamic_crush": "t_peak",
+    "rebound_velocity": "t_peak",
+    "olc": "t2",
+    "clip3ms_continuous": "t_start",
+    "hic15": "t_start",
+    "hic36": "t_start",
+    "asi": "t_peak",
+}
+
+
 @pytest.mark.parametrize("label", [*CHANNELS, "mean"])
 def test_metrics_are_pinned(results, label):
     r = results[label]
@@ -154,10 +168,10 @@ def test_metrics_are_pinned(results, label):
     for name, (value, time) in PINS[label].items():
         m = r[name]
         assert_close_to_scale(m.value, value, rel=PINNED, what=f"{label} {name}")
-        if time is None:
-            assert m.time is None, (label, name)
+        if name not in PINNED_TIME:
+            assert m.times == {}, (label, name)
         else:
-            assert m.time == pytest.approx(time, rel=1e-6), (label, name)
+            assert m.times[PINNED_TIME[name]] == pytest.approx(time, rel=1e-6), (label, name)
         assert m.cfc == CFCS.get(name, 180), (label, name)
 
 
@@ -179,7 +193,11 @@ def test_metrics_are_physically_plausible(results, test_10146, label):
     assert val["clip3ms_continuous"] <= val["clip3ms_cumulative"]
     assert val["hic15"] < val["hic36"]
     assert 1.9 < val["asi"] < 3.5  # beyond class C, as for any barrier crash at this speed
-    assert r["dynamic_crush"].time == r["time_of_zero_velocity"].value
+    assert r["dynamic_crush"].times["t_peak"] == r["time_of_zero_velocity"].value
+    # the record ends 0.3 s after contact, past the rebound: the change to the end is below the largest one
+    assert 0.9 * val["delta_v"] < val["delta_v_end"] <= val["delta_v"]
+    assert r["delta_v_end"].times == {"t_end": pytest.approx(0.3, abs=2e-4)}
+    assert r["asi"].extra["method"] == "en1317-2010" and r["asi"].extra["method_choice"] == "auto: uniformly sampled"
 
 
 def test_the_mean_is_the_mean_of_the_channels(test_10146, results):

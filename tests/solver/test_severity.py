@@ -22,6 +22,7 @@ from solver import (
     ASI_LIMITS,
     CORNER_CONSTANTS,
     G0,
+    NEEDS_IMPACT_SPEED,
     SEVERITY_KEYS,
     acceleration_severity_index,
     cfc_filter,
@@ -482,7 +483,7 @@ def test_olc_of_a_constant_deceleration(A, v0):
     assert r.t1 == pytest.approx(t1, rel=1e-10) and r.t2 == pytest.approx(t2, rel=1e-10)
     s = severity(t, np.full(t.size, -A), impact_speed=v0, **RAW)
     assert_close_to_scale(s["olc"].value, 60 / 47 * A, rel=PULSE, what="OLC through severity")
-    assert s["olc"].extra == {"t1": pytest.approx(t1, rel=1e-10), "t2": pytest.approx(t2, rel=1e-10)}
+    assert s["olc"].times == {"t1": pytest.approx(t1, rel=1e-10), "t2": pytest.approx(t2, rel=1e-10)}
 
 
 def test_olc_of_a_vehicle_that_stops_before_the_occupant_is_restrained():
@@ -498,7 +499,7 @@ def test_olc_of_a_vehicle_that_stops_before_the_occupant_is_restrained():
     a = np.concatenate(([0.0], np.full(1001, -A), np.zeros(1001)))
     r = severity(t, a, impact_speed=v0, **RAW)
     assert_close_to_scale(r["olc"].value, v0 / dt21, rel=PULSE, what="OLC")
-    assert r["olc"].time == pytest.approx(t1 + dt21, rel=1e-10)
+    assert r["olc"].times["t2"] == pytest.approx(t1 + dt21, rel=1e-10)
 
 
 def test_olc_is_none_when_the_record_ends_first():
@@ -523,12 +524,12 @@ def test_half_sine_deceleration_kinematics_in_closed_form():
     d = np.where((t >= 0) & (t <= T), D * np.sin(math.pi * np.clip(t, 0.0, T) / T), 0.0)
     r = severity(t, -d, impact_speed=v0, **RAW)
     assert_close_to_scale(r["peak_deceleration"].value, D, rel=PULSE, what="peak (a sample)")
-    assert r["peak_deceleration"].time == pytest.approx(T / 2, rel=1e-12)
+    assert r["peak_deceleration"].times == {"t_peak": pytest.approx(T / 2, rel=1e-12)}
     # the interpolant of 16,000 samples against the sine: its own O(n^-2) error, not an accuracy
     assert_close_to_scale(r["delta_v"].value, dv, rel=1e-7, what="delta-v")
     assert r["time_of_zero_velocity"].value == pytest.approx(t0, rel=1e-7)
     assert_close_to_scale(r["dynamic_crush"].value, crush, rel=1e-7, what="crush")
-    assert r["dynamic_crush"].time == pytest.approx(t0, rel=1e-7)
+    assert r["dynamic_crush"].times == {"t_peak": pytest.approx(t0, rel=1e-7)}
     assert_close_to_scale(r["rebound_velocity"].value, rebound, rel=1e-7, what="rebound")
     assert_close_to_scale(r["coefficient_of_restitution"].value, rebound / v0, rel=1e-7, what="restitution")
     # ESW: the constant deceleration that stops v0 within the dynamic crush
@@ -605,7 +606,7 @@ def test_integration_recovers_the_crush_of_random_piecewise_linear_pulses(pulse,
         assert_not_below(vmin, 0.0, v0, PULSE, what="the lowest velocity, when it never stops")
     else:
         assert_close_to_scale(r["dynamic_crush"].value, crush, rel=PULSE, what="crush")
-        assert r["dynamic_crush"].time == pytest.approx(t_crush, rel=1e-6, abs=1e-9)
+        assert r["dynamic_crush"].times["t_peak"] == pytest.approx(t_crush, rel=1e-6, abs=1e-9)
         assert_close_to_scale(r["equivalent_square_wave"].value, v0**2 / (2 * crush), rel=PULSE, what="ESW")
 
 
@@ -627,7 +628,7 @@ def test_asi_1998_moving_average_closed_forms():
     a = [0.0, 0.0, -8 * G0, -8 * G0, 0.0, 0.0]
     r = severity(t, a, impact_speed=30.0, **RAW)
     assert_close_to_scale(r["asi"].value, 8 / 12, rel=PULSE, what="ASI of the plateau")
-    assert r["asi"].extra["window_end"] - r["asi"].time == pytest.approx(0.05, rel=1e-12)
+    assert r["asi"].times["t_end"] - r["asi"].times["t_start"] == pytest.approx(0.05, rel=1e-12)
     # half sine D sin(pi t / T), T > 50 ms: the centred window holds (2 D T / pi) sin(pi 0.05 / (2 T))
     D, delta = 300.0, 0.05
     for T in (0.08, 0.12):
@@ -706,6 +707,7 @@ def test_each_metric_records_and_uses_its_cfc():
     expected |= dict.fromkeys(
         (
             "delta_v",
+            "delta_v_end",
             "time_of_zero_velocity",
             "dynamic_crush",
             "rebound_velocity",
@@ -759,6 +761,7 @@ def test_severity_result_structure():
     units = {
         "peak_deceleration": "m/s^2",
         "delta_v": "m/s",
+        "delta_v_end": "m/s",
         "time_of_zero_velocity": "s",
         "dynamic_crush": "m",
         "rebound_velocity": "m/s",
@@ -772,11 +775,11 @@ def test_severity_result_structure():
         "asi": "1",
     }
     for name, m in d["metrics"].items():
-        assert set(m) == {"name", "value", "unit", "cfc", "time", "extra"}
+        assert set(m) == {"name", "value", "unit", "cfc", "times", "extra", "reason"}
         assert m["name"] == name and m["unit"] == units[name]
         assert m["value"] is None or isinstance(m["value"], float)
     assert d["metrics"]["hic15"]["extra"]["window"] == 0.015 and d["metrics"]["hic36"]["extra"]["window"] == 0.036
-    assert d["metrics"]["hic15"]["extra"]["t2"] - d["metrics"]["hic15"]["extra"]["t1"] <= 0.015 * (1 + 1e-9)
+    assert d["metrics"]["hic15"]["times"]["t_end"] - d["metrics"]["hic15"]["times"]["t_start"] <= 0.015 * (1 + 1e-9)
     assert r["dynamic_crush"] is r.metrics["dynamic_crush"]
     json.dumps(d)  # JSON-ready
 
@@ -825,6 +828,58 @@ def test_bad_options_raise_value_error(kwargs, match):
     t = np.arange(-10, 100) * 1e-4
     with pytest.raises(ValueError, match=match):
         severity(t, np.zeros(t.size), **kwargs)
+
+
+def test_a_record_without_impact_speed_omits_what_needs_one():
+    # a push of A for T then free motion: delta-v is A T, reached at T and kept to the end
+    A, T = 80.0, 0.04
+    t = np.concatenate(([-0.01, 0.0], np.linspace(0.0, T, 401), np.linspace(T, 0.1, 61)))  # jumps at 0 and T
+    a = np.concatenate(([0.0, 0.0], np.full(401, -A), np.zeros(61)))
+    r = severity(t, a, impact_speed=None, **RAW)
+    assert r.impact_speed is None and r.as_dict()["impact_speed"] is None
+    assert set(r.metrics) == set(SEVERITY_KEYS) - NEEDS_IMPACT_SPEED
+    assert NEEDS_IMPACT_SPEED >= {"time_of_zero_velocity", "dynamic_crush", "olc", "coefficient_of_restitution"}
+    assert_close_to_scale(r["delta_v"].value, A * T, rel=PULSE, what="delta-v of the push")
+    assert_close_to_scale(r["delta_v_end"].value, A * T, rel=PULSE, what="delta-v to the end")
+    assert r["delta_v_end"].times == {"t_end": 0.1}
+
+
+def test_delta_v_to_the_end_differs_from_the_largest_change():
+    # stop from v0 in A for T, then pushed back by B for S: largest loss v0... at the end v0 - A T + B S
+    v0, A, T, B, S = 15.0, 200.0, 0.1, 50.0, 0.04
+    t = np.concatenate(([-0.01, 0.0], np.linspace(0.0, T, 1001), np.linspace(T, T + S, 401), [T + S, 0.2]))
+    a = np.concatenate(([0.0, 0.0], np.full(1001, -A), np.full(401, B), [0.0, 0.0]))  # jumps at 0, T, T + S
+    r = severity(t, a, impact_speed=v0, **RAW)
+    assert_close_to_scale(r["delta_v"].value, A * T, v0, PULSE, what="largest change")
+    assert r["delta_v"].times["t_peak"] == pytest.approx(T, rel=1e-9)
+    assert_close_to_scale(r["delta_v_end"].value, A * T - B * S, v0, PULSE, what="change to the end")
+    assert r["delta_v_end"].times == {"t_end": 0.2}
+
+
+def test_asi_on_a_grid_too_coarse_for_its_filter():
+    # 40 ms samples: the 13 Hz filter needs 13 Hz below its Nyquist limit (dt < 38 ms)
+    t = np.arange(-1, 11) * 0.04
+    a = np.where(t >= 0, -5 * G0, 0.0)
+    auto = severity(t, a, impact_speed=10.0, **(RAW | {"asi_method": "auto"}))
+    assert auto["asi"].extra["method"] == "en1317-1998" and "coarse" in auto["asi"].extra["method_choice"]
+    assert_close_to_scale(auto["asi"].value, 5 / 12, rel=PULSE, what="ASI by the moving average")
+    forced = severity(t, a, impact_speed=10.0, **(RAW | {"asi_method": "en1317-2010"}))
+    assert forced["asi"].value is None and "en1317-2010 cannot be applied" in str(forced["asi"].reason)
+    assert forced["asi"].extra["method_choice"] == "requested"
+    # shorter than the 50 ms average: no ASI, with the reason
+    t = np.linspace(-0.005, 0.03, 36)
+    short = severity(t, np.where(t >= 0, -G0, 0.0), impact_speed=2.0, **RAW)
+    assert short["asi"].value is None and "average" in str(short["asi"].reason)
+    assert short["asi"].extra["method_choice"] == "requested" and short["asi"].times == {}
+
+
+def test_auto_asi_follows_the_grid():
+    t = np.arange(-500, 3000) * 1e-4
+    a = np.where(t >= 0, -3 * G0, 0.0)
+    assert severity(t, a, impact_speed=8.0)["asi"].extra["method"] == "en1317-2010"
+    ragged = np.concatenate((t[:1000], t[1000::2]))
+    r = severity(ragged, np.where(ragged >= 0, -3 * G0, 0.0), impact_speed=8.0, **RAW | {"asi_method": "auto"})
+    assert r["asi"].extra["method"] == "en1317-1998" and "not uniformly sampled" in r["asi"].extra["method_choice"]
 
 
 def test_filtering_needs_a_uniform_grid():
