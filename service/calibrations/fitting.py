@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable
@@ -17,6 +18,7 @@ from solver import cfc_filter, integrate, remove_bias, severity, simulate
 
 from ..kit import worker
 from ..kit.db import session_scope, utcnow
+from ..kit.schemas import Advice
 from ..pulses import repository as pulses_repo
 from ..pulses.service import mean_of, select_channels
 from ..simulations.build import build_run
@@ -224,21 +226,21 @@ def _result(fit: Fit, sol: Any, values: np.ndarray, final: tuple[np.ndarray, np.
     rel = {f"{k}_relative_error": _relative(sim_m[k], meas[k]) for k in meas}
     fitted = Scenario.model_validate(set_values(fit.doc, fit.params, values))
     fitted.name = f"{req.name} (fitted)"
-    return {
-        "parameters": [
-            {
-                "path": q.path,
-                "value": float(v),
-                "standard_error": e,
-                "lower": q.lower,
-                "upper": q.upper,
-                "initial": float(x),
-                "at_bound": bool(
-                    np.isclose(v, q.lower, rtol=1e-9, atol=0) or np.isclose(v, q.upper, rtol=1e-9, atol=0)
-                ),
-            }
-            for q, v, e, x in zip(req.parameters, values, errors, fit.x0, strict=True)
-        ],
+    r_squared = 1.0 - float(resid @ resid) / sst if sst > 0 else 0.0
+    parameters = [
+        {
+            "path": q.path,
+            "value": float(v),
+            "standard_error": e,
+            "lower": q.lower,
+            "upper": q.upper,
+            "initial": float(x),
+            "at_bound": bool(np.isclose(v, q.lower, rtol=1e-9, atol=0) or np.isclose(v, q.upper, rtol=1e-9, atol=0)),
+        }
+        for q, v, e, x in zip(req.parameters, values, errors, fit.x0, strict=True)
+    ]
+    out: dict[str, Any] = {
+        "parameters": parameters,
         "residual": {
             "rms": float(np.sqrt(np.mean(resid**2))),
             "cost": float(0.5 * resid @ resid),
@@ -246,7 +248,7 @@ def _result(fit: Fit, sol: Any, values: np.ndarray, final: tuple[np.ndarray, np.
         },
         "correlation": {
             "pearson": pearson,
-            "r_squared": 1.0 - float(resid @ resid) / sst if sst > 0 else 0.0,
+            "r_squared": r_squared,
             "nrmse": float(np.sqrt(np.mean(resid**2)) / m.scale),
         },
         "metrics": {"measured": meas, "simulated": sim_m, "relative_error": rel},
@@ -255,6 +257,50 @@ def _result(fit: Fit, sol: Any, values: np.ndarray, final: tuple[np.ndarray, np.
         "evaluations": fit.state.evaluations,
         "fitted_scenario": fitted.model_dump(mode="json"),
     }
+    out["warnings"] = calibration_warnings(parameters, int(sol.status), r_squared, req.max_evaluations)
+    out["converged"] = sol.status > 0 and r_squared >= POOR_FIT
+    return out
+
+
+#: a fit whose coefficient of determination is below this explains little of the measurement
+POOR_FIT = 0.5
+
+
+def calibration_warnings(
+    parameters: list[dict[str, Any]], status: int, r_squared: float, max_evaluations: int
+) -> list[dict[str, Any]]:
+    """Why a fit may not be trusted: its evaluation limit, a parameter on a bound, a poor R²."""
+    warns: list[Advice] = []
+    if status <= 0:
+        warns.append(
+            Advice(
+                code="iteration_limit",
+                pointer="/max_evaluations",
+                message=f"the fit stopped at its limit of {max_evaluations} evaluations before converging",
+                hint="raise max_evaluations or start nearer the answer",
+            )
+        )
+    for i, q in enumerate(parameters):
+        if q["at_bound"]:
+            side = "lower" if math.isclose(q["value"], q["lower"], rel_tol=1e-9) else "upper"
+            warns.append(
+                Advice(
+                    code="on_bound",
+                    pointer=f"/parameters/{i}/{side}",
+                    message=f"{q['path']} ends on its {side} bound {q[side]:g}",
+                    hint=f"widen the range of {q['path']} past its {side} bound, or check the model",
+                )
+            )
+    if r_squared < POOR_FIT:
+        warns.append(
+            Advice(
+                code="poor_fit",
+                pointer="/window",
+                message=f"the fit explains little of the measurement: R² = {r_squared:.3g} (below {POOR_FIT})",
+                hint="check the target, window, pulse channels and parameters; the model may not fit this test",
+            )
+        )
+    return [w.model_dump() for w in warns]
 
 
 def execute(cal_id: str) -> bool:

@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from pydantic_core import InitErrorDetails
 
 from ..kit.problems import Problem
-from ..kit.schemas import Strict, field_error
+from ..kit.schemas import Advice, Strict, field_error
 from ..simulations.schemas import Scenario, State
 
 CfcChoice = Literal["60", "180", "600", "1000", "none"]
@@ -152,6 +152,12 @@ class CalibrationResult(BaseModel):
     status: int = Field(description="scipy.optimize.least_squares status")
     message: str
     evaluations: int
+    converged: bool = Field(
+        False, description="The fit met its tolerances within its evaluation budget and explains the data (R² >= 0.5)"
+    )
+    warnings: list[Advice] = Field(
+        default_factory=list, description="Why the fit may not be trusted: on a bound, iteration limit, poor fit"
+    )
     fitted_scenario: Scenario = Field(description="The scenario with the fitted values; POST it to /v1/simulations")
 
 

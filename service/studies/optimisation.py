@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import differential_evolution, least_squares
 
+from ..kit.schemas import Advice
 from .analysis import finite
 from .design import Space
 from .schemas import StudyRequest
@@ -94,7 +95,7 @@ def optimise(
         )
         return score
 
-    message, status = "", "converged"
+    message, status, polished = "", "converged", False
     try:
         res = differential_evolution(
             population,
@@ -111,7 +112,8 @@ def optimise(
         message = str(res.message)
         status = "converged" if res.success else "stopped"
         if req.targets and log.best_x is not None:
-            message += "; " + _polish(req, space, metrics, run, log)
+            note, polished = _polish(req, space, metrics, run, log)
+            message += "; " + note
     except Stop:
         status, message = "cancelled", "cancelled; the best point so far is reported"
     feasible = log.best_score < 1e12
@@ -160,7 +162,72 @@ def optimise(
                 }
                 for t in req.targets
             ]
+    # a target study converges when its polish does: the evolution only gives it a start
+    searched = polished if req.targets else status == "converged"
+    out["warnings"] = optimisation_warnings(req, space, out, log.best_x, searched)
+    missed = any(w["code"] == "target_missed" for w in out["warnings"])
+    out["converged"] = searched and feasible and not missed
     return out
+
+
+#: a parameter this close to a bound, in the unit cube of its range, is on it
+ON_BOUND = 1e-6
+#: a target missed by more than this relative error is worth a warning
+TARGET_MISSED = 1e-2
+
+
+def optimisation_warnings(
+    req: StudyRequest, space: Space, out: dict[str, Any], best: np.ndarray | None, searched: bool
+) -> list[dict[str, Any]]:
+    """Why an optimum may not be the answer: iteration limit, parameter on a bound, infeasible, target missed."""
+    warns: list[dict[str, Any]] = []
+
+    def warn(code: str, pointer: str, message: str, hint: str) -> None:
+        warns.append(Advice(code=code, pointer=pointer, message=message, hint=hint).model_dump())
+
+    if out["status"] != "cancelled" and not searched:
+        if req.targets:
+            warn(
+                "iteration_limit",
+                "/targets",
+                "the least-squares polish toward the targets stopped at its evaluation limit",
+                "raise max_iterations for a better start, or narrow the parameter ranges",
+            )
+        else:
+            warn(
+                "iteration_limit",
+                "/max_iterations",
+                f"differential evolution stopped at its limit of {req.max_iterations} generations before converging",
+                "raise max_iterations or loosen tolerance",
+            )
+    if not out["feasible"]:
+        warn(
+            "infeasible",
+            "/constraints",
+            "no evaluated point satisfies every constraint",
+            "loosen the constraints or widen the ranges",
+        )
+    if best is not None:
+        unit = space.to_unit(best[None, :])[0]
+        for i, (path, u) in enumerate(zip(space.paths, unit, strict=True)):
+            if u <= ON_BOUND or u >= 1 - ON_BOUND:
+                side = "lower" if u <= ON_BOUND else "upper"
+                warn(
+                    "on_bound",
+                    f"/parameters/{i}/{side}",
+                    f"the optimum of {path} is on its {side} bound",
+                    f"widen the range of {path} past its {side} bound",
+                )
+    for i, t in enumerate(out.get("targets", [])):
+        err = t["relative_error"]
+        if err is None or abs(err) > TARGET_MISSED:
+            warn(
+                "target_missed",
+                f"/targets/{i}",
+                f"{t['metric']} reaches {t['achieved']} for a target of {t['target']}",
+                "widen the parameter ranges or add parameters",
+            )
+    return warns
 
 
 def _polish(
@@ -169,7 +236,7 @@ def _polish(
     metrics: tuple[str, ...],
     run: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     log: OptimisationLog,
-) -> str:
+) -> tuple[str, bool]:
     """Bounded least squares on the target residuals from the best point, Jacobians in one batch each."""
     assert log.best_x is not None
     idx = [metrics.index(t.metric) for t in req.targets]
@@ -203,4 +270,4 @@ def _polish(
         ftol=1e-14,
         gtol=1e-14,
     )
-    return f"least-squares polish: {fit.message}"
+    return f"least-squares polish: {fit.message}", bool(fit.status > 0)

@@ -53,6 +53,7 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
     assert k["path"] == STIFFNESS and k["initial"] == 3e5 and not k["at_bound"]
     assert k["standard_error"] is not None and 0 < k["standard_error"] < 0.05 * k["value"]
     assert res["correlation"]["r_squared"] > 0.98 and res["correlation"]["pearson"] > 0.99
+    assert res["converged"] is True and res["warnings"] == []
     # the fitted model reproduces the measured dynamic crush within 3 % and its time within 5 %
     sim = res["metrics"]["simulated"]
     assert sim["dynamic_crush"] == pytest.approx(truth["value"], rel=0.03)
@@ -72,6 +73,23 @@ def test_camry_sdof_fitted_to_test_10146_reproduces_its_crush(client, nhtsa):  #
     assert [c["id"] for c in listed] == [done["id"]]
     assert client.delete(f"/v1/calibrations/{done['id']}").status_code == 204
     assert_problem(client.get(f"/v1/calibrations/{done['id']}"), 404)
+
+
+def test_a_fit_on_its_bound_that_explains_little_says_so(client, nhtsa):  # noqa: F811
+    # the measured crush needs k near 7.7e5 N/m: a range from 3e6 leaves the fit on its lower bound, with half the
+    # crush (C = v0 sqrt(m / k)) and a poor R²
+    pid = upload_ev5(client, nhtsa).json()["id"]
+    over = {"parameters": [{"path": STIFFNESS, "lower": 3e6, "upper": 5e6, "initial": 4e6}]}
+    done = wait_calibration(client, client.post("/v1/calibrations", json=request(pid, **over)).json()["id"])
+    assert done["state"] == "succeeded", done
+    res = done["result"]
+    (k,) = res["parameters"]
+    assert k["at_bound"] and k["value"] == pytest.approx(3e6, rel=1e-9)
+    r2 = res["correlation"]["r_squared"]
+    assert r2 < 0.5 and res["converged"] is False
+    warned = {w["code"]: w for w in res["warnings"]}
+    assert warned["on_bound"]["pointer"] == "/parameters/0/lower"
+    assert f"{r2:.3g}" in warned["poor_fit"]["message"] and warned["poor_fit"]["hint"]
 
 
 def test_acceleration_target_with_two_parameters(client, nhtsa):  # noqa: F811

@@ -245,8 +245,40 @@ def test_optimiser_finds_the_analytic_optimum_of_the_linear_model(client):
     res = done["result"]
     assert res["feasible"] and res["constraints"][0]["satisfied"]
     assert res["optimum"]["parameters"]["impact.peak_force"] == pytest.approx(0.2 / x1, rel=1e-3)
+    assert res["converged"] is True and res["warnings"] == []
     assert done["progress"]["done"] == res["evaluations"] == done["progress"]["total"]
     assert len(all_rows(client, done["id"], page_size=500)) == res["evaluations"]
+
+
+def test_an_optimisation_says_when_it_did_not_converge_or_ended_on_a_bound(client):
+    # the acceleration grows with the force: its minimum is on the lower bound; 2 generations are not enough
+    body = {
+        "kind": "optimize",
+        "preset": "paper-2026",
+        "seed": 4,
+        "max_iterations": 2,
+        "tolerance": 1e-12,
+        "parameters": [
+            {"path": "impact.peak_force", "lower": 10000, "upper": 100000},
+            {"path": "vehicle.chassis.stiffness", "lower": 50000, "upper": 200000},
+        ],
+        "objective": {"metric": "chassis.max_acceleration", "absolute": True},
+    }
+    done = wait_study(client, post(client, body)["id"])
+    assert done["state"] == "succeeded", done
+    res = done["result"]
+    assert res["status"] == "stopped" and res["converged"] is False
+    codes = {w["code"]: w for w in res["warnings"]}
+    assert (
+        codes["iteration_limit"]["pointer"] == "/max_iterations"
+        and "max_iterations" in codes["iteration_limit"]["hint"]
+    )
+    # long enough to converge: on the lower bound of the force, and it says so
+    body |= {"max_iterations": 300, "tolerance": 1e-8, "parameters": body["parameters"][:1]}
+    res = wait_study(client, post(client, body)["id"])["result"]
+    assert res["optimum"]["parameters"]["impact.peak_force"] == pytest.approx(10000, rel=1e-5)
+    assert res["converged"] is True
+    assert [(w["code"], w["pointer"]) for w in res["warnings"]] == [("on_bound", "/parameters/0/lower")]
 
 
 def test_inverse_targets_recover_known_parameters(client):
@@ -270,6 +302,7 @@ def test_inverse_targets_recover_known_parameters(client):
     assert done["state"] == "succeeded", done
     for t in done["result"]["targets"]:
         assert abs(t["relative_error"]) < 1e-6, t
+    assert done["result"]["converged"] is True and done["result"]["warnings"] == []
     found = done["result"]["optimum"]["parameters"]
     assert found["impact.peak_force"] == pytest.approx(60000.0, rel=1e-4)
     assert found["vehicle.chassis.stiffness"] == pytest.approx(150000.0, rel=1e-4)
