@@ -226,6 +226,8 @@ def _refine_taylor(A: Array, C: Array, z: Array, width: Array, t0: Array, rho: f
 
 _FIRST_STEP = 16  # uniform sub-intervals of a piece's first search step
 _OCTAVES = 24  # and points at 2**-k of it, k = 5.._OCTAVES
+_FRACTIONS = np.concatenate([2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _FIRST_STEP) / _FIRST_STEP])
+_INVERSE_FACTORIALS = 1.0 / np.cumprod(np.concatenate([[1.0], np.arange(1.0, 64.0)]))
 
 
 def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Array, Array]:
@@ -240,7 +242,7 @@ def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Ar
         return S, ts
     i = int(pos[0])
     width = float(ts[i + 1] - ts[i])
-    frac = np.concatenate([2.0 ** -np.arange(_OCTAVES, 4, -1.0), np.arange(1, _FIRST_STEP) / _FIRST_STEP])
+    frac = _FRACTIONS
     x = rho * width
     if x <= TAYLOR_RADIUS:
         # z(sigma w) = sum_j (A w)^j z / j! sigma^j, the Krylov rows built by doubling
@@ -255,7 +257,7 @@ def _subdivide_first_step(A: Array, S: Array, ts: Array, rho: float) -> tuple[Ar
             filled += k
             if filled <= p:
                 step = step @ step
-        K /= np.cumprod(np.concatenate([[1.0], np.arange(1.0, p + 1)]))[:, None]
+        K *= _INVERSE_FACTORIALS[: p + 1, None]
         inner = K.T @ (frac[None, :] ** np.arange(p + 1.0)[:, None])
     else:
         inner = np.einsum("kij,j->ik", sla.expm(A[None] * (width * frac)[:, None, None]), S[:, i])

@@ -198,11 +198,13 @@ class ImpactMetrics:
         spring-back done; at the end of the run when only locked (rigidly unloaded) elements hold it there;
         None when the run ends before either.
     peak_deceleration : float
-        Largest deceleration of the reference body [m/s^2], exact between samples.
+        Largest deceleration of the reference body [m/s^2], exact between samples; computed on first use from
+        the result's peaks, as the absorbed energy is.
     time_of_peak_deceleration : float
         When it occurs [s].
     absorbed_energy : float
-        Largest energy the elements hold together over the run [J] (elastic, damper and plastic).
+        Largest energy the elements hold together over the run [J] (elastic, damper and plastic); computed on
+        first use from the result's peaks.
     time_of_absorbed_energy : float
         When it occurs [s].
     absorbed_energy_by_element : dict of str to float
@@ -218,11 +220,36 @@ class ImpactMetrics:
     rebound_velocity: float
     coefficient_of_restitution: float
     permanent_crush: float | None
-    peak_deceleration: float
-    time_of_peak_deceleration: float
-    absorbed_energy: float
-    time_of_absorbed_energy: float
-    absorbed_energy_by_element: dict[str, float]
+    result: HybridResult = field(repr=False, compare=False)
+
+    @property
+    def peak_deceleration(self) -> float:
+        """Largest deceleration of the reference body [m/s^2]."""
+        return self.result.peaks.max[f"{self.reference_body}.acceleration"].value
+
+    @property
+    def time_of_peak_deceleration(self) -> float:
+        """When it occurs [s]."""
+        return self.result.peaks.max[f"{self.reference_body}.acceleration"].time
+
+    @property
+    def absorbed_energy(self) -> float:
+        """Largest energy the elements hold together [J]."""
+        total = self.result.peaks.total_absorbed_energy
+        assert total is not None
+        return total.value
+
+    @property
+    def time_of_absorbed_energy(self) -> float:
+        """When the elements hold the most energy [s]."""
+        total = self.result.peaks.total_absorbed_energy
+        assert total is not None
+        return total.time
+
+    @property
+    def absorbed_energy_by_element(self) -> dict[str, float]:
+        """What each element holds at ``time_of_absorbed_energy`` [J]."""
+        return dict(self.result.peaks.absorbed_at_total)
 
 
 ExtremaPair = tuple[dict[str, Extremum], dict[str, Extremum]]

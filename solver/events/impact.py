@@ -6,10 +6,13 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ..extrema import TIE
 from ..laws import LOCKED, OPEN, STATE_NAMES, NonlinearModel
 from ..model import BARRIER, GROUND
-from ..results import HybridResult, ImpactMetrics
+from ..results import Extremum, HybridResult, ImpactMetrics
+from .peaks import result_extrema
 
 
 def _joined_to_wall(model: NonlinearModel, modes: tuple[int, ...], body: int, through: frozenset[int]) -> bool:
@@ -27,6 +30,31 @@ def _joined_to_wall(model: NonlinearModel, modes: tuple[int, ...], body: int, th
                     reached.add(other)
                     frontier.append(other)
     return False
+
+
+def _least_displacement(res: HybridResult, i: int) -> Extremum:
+    """Exact least displacement of body ``i``, searched in the phases that can hold it.
+
+    Those are the phases whose samples hold the least sampled value, or where the body's velocity changes sign
+    or comes within 1 % of its largest magnitude of zero; elsewhere the displacement is monotonic between samples
+    and above that value. The search inside them is the full one of :func:`result_extrema`.
+    """
+    n = len(res.model.bodies)
+    sampled = []
+    for ph in res.phases:
+        assert ph.z_start is not None and ph.z_end is not None and ph.grid_z is not None
+        z = np.column_stack([ph.z_start, ph.grid_z, ph.z_end])
+        sampled.append((z[i], z[n + i]))
+    x_least = min(float(x.min()) for x, _ in sampled)
+    v_scale = max(float(np.abs(v).max()) for _, v in sampled)
+    x_scale = max(float(np.abs(x).max()) for x, _ in sampled)
+    near = [
+        ph
+        for ph, (x, v) in zip(res.phases, sampled, strict=True)
+        if x.min() <= x_least + TIE * x_scale or v.min() <= 0.01 * v_scale and v.max() >= -0.01 * v_scale
+    ]
+    name = f"{res.body_names[i]}.displacement"
+    return result_extrema(res, [name], near)[1][name]
 
 
 def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
@@ -47,8 +75,7 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
             break
     if t_contact is None:
         return None
-    pk = res.peaks
-    lo = pk.min[f"{ref}.displacement"]
+    lo = _least_displacement(res, i)
     closed = frozenset(s for s in range(len(STATE_NAMES)) if s != OPEN)
     # separation: the vehicle leaves the wall after its crush (a light front body may bounce off before)
     for ph in res.phases:
@@ -66,9 +93,6 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
     speed = -v_c
     if abs(rebound) <= TIE * abs(speed):
         rebound = 0.0  # at rest to rounding
-    decel = pk.max[f"{ref}.acceleration"]
-    total = pk.total_absorbed_energy
-    assert total is not None
     return ImpactMetrics(
         reference_body=ref,
         impact_speed=speed,
@@ -79,9 +103,5 @@ def impact_metrics(res: HybridResult) -> ImpactMetrics | None:
         rebound_velocity=rebound,
         coefficient_of_restitution=rebound / speed if speed > 0 else math.nan,
         permanent_crush=permanent,
-        peak_deceleration=decel.value,
-        time_of_peak_deceleration=decel.time,
-        absorbed_energy=total.value,
-        time_of_absorbed_energy=total.time,
-        absorbed_energy_by_element=dict(pk.absorbed_at_total),
+        result=res,
     )

@@ -5,6 +5,7 @@ sets."""
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -15,12 +16,15 @@ from ..results import ExtremaPair, Extremum, HybridResult, Peaks
 from .energy import search_points
 
 
-def result_extrema(res: HybridResult, channels: Sequence[str] | None = None) -> ExtremaPair:
-    """Exact maxima and minima of the given channels (default all); a no-tension element's force is clipped at
-    zero, its least force the first time it reaches zero (to :data:`~solver.extrema.TIE` of its scale)."""
+def result_extrema(
+    res: HybridResult, channels: Sequence[str] | None = None, phases: Sequence[Any] | None = None
+) -> ExtremaPair:
+    """Exact maxima and minima of the given channels (default all) over the given phases (default all); a
+    no-tension element's force is clipped at zero, its least force the first time it reaches zero (to
+    :data:`~solver.extrema.TIE` of its scale)."""
     names = res.channel_names
     rows = np.arange(len(names)) if channels is None else np.array([names.index(c) for c in channels])
-    phases = res.phases
+    phases = res.phases if phases is None else phases
     hi, lo = extrema_of(
         tuple(names[i] for i in rows),
         phases,

@@ -12,7 +12,7 @@ import pytest
 from service.pulses.service import mean_of  # noqa: F401  (import check of the service module)
 from solver import G0, remove_bias, severity
 
-from ..accuracy import PULSE, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_above
+from ..accuracy import PULSE, SAME, assert_close_to_scale
 from ..nhtsa import DATA
 from .test_api import assert_problem, post
 

@@ -480,6 +480,31 @@ def test_energy_random_models(model):
     check_energy(res, float(0.5 * model.masses @ model.v0**2))
 
 
+def check_impact_is_the_peaks(res) -> None:
+    """The impact's crush and peak deceleration are the peaks' numbers: one answer per quantity."""
+    im = res.impact
+    if im is None:
+        return
+    ref = im.reference_body
+    i = res.body_names.index(ref)
+    low, scale = res.peaks.min[f"{ref}.displacement"], float(np.max(np.abs(res.displacement[i])))
+    contact = next(ph for ph in res.phases if ph.start == im.time_of_contact).z_start[i]
+    assert_close_to_scale(im.dynamic_crush, contact - low.value, scale, SAME, what="crush, impact against peaks")
+    assert im.time_of_dynamic_crush == pytest.approx(low.time, abs=1e-12)
+    assert im.peak_deceleration == res.peaks.max[f"{ref}.acceleration"].value
+
+
+@settings(max_examples=12, phases=NO_SHRINK)
+@given(crash_models())
+def test_impact_metrics_are_the_peaks_of_random_models(model):
+    check_impact_is_the_peaks(simulate(model, END, 5e-4))
+
+
+@pytest.mark.parametrize("make", [barrier_four_mass, camry_sdof])
+def test_impact_metrics_are_the_peaks_of_the_presets(make):
+    check_impact_is_the_peaks(simulate(make(), 0.15, 1e-4))
+
+
 # ---------------------------------------------------------------------------------------------
 # 4. peaks between samples
 # ---------------------------------------------------------------------------------------------
