@@ -10,7 +10,7 @@ import pytest
 
 from service.simulations.build import solver_model
 from service.simulations.schemas import Scenario
-from solver import NonlinearModel, simulate, simulate_adaptive
+from solver import EVENT_KINDS, NonlinearModel, simulate, simulate_adaptive
 
 from ..accuracy import ADAPTIVE, ENERGY, SAME, SINGLE_RUN, assert_close_to_scale, assert_not_below
 from .test_api import assert_problem, post
@@ -93,6 +93,9 @@ def test_barrier_preset_end_to_end(client):
     energy = done["metrics"]["energy"]
     assert_close_to_scale(energy["max_abs_residual"], 0.0, energy["initial"], ENERGY, what="residual")
     assert done["metrics"]["events"]["count"] >= 4
+    events = done["metrics"]["events"]["first"]
+    assert {ev["kind"] for ev in events} <= set(EVENT_KINDS) and "breakpoint" in {ev["kind"] for ev in events}
+    assert [ev["time"] for ev in events] == sorted(ev["time"] for ev in events)
     # the stored numbers are the solver's
     res = simulate(solver_model(Scenario.model_validate(preset)), 0.15, 1e-4)
     assert_close_to_scale(im["dynamic_crush"], res.impact.dynamic_crush, rel=SAME, what="dynamic crush")
