@@ -10,6 +10,7 @@ integrals from Van Loan's block exponential.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -250,6 +251,18 @@ def _extrema(
     return extrema_of(res.channel_names, pieces, [_output_map(res.model, pc.A) for pc in pieces], blocks, times, rho)
 
 
+def _channel_extrema(
+    res: SimulationResult, channels: Sequence[str] | None = None
+) -> tuple[dict[str, Extremum], dict[str, Extremum]]:
+    """Exact maxima and minima of the given channels (default all), without the energies of :func:`_peaks`."""
+    if channels is None:
+        return _extrema(res)
+    rows = [res.channel_names.index(c) for c in channels]
+    pieces, blocks, times, rho = _search_blocks(res)
+    maps = [_output_map(res.model, pc.A)[rows] for pc in pieces]
+    return extrema_of(tuple(channels), pieces, maps, blocks, times, rho)
+
+
 def _energy_spans(
     res: SimulationResult, grid: tuple[list[Piece], list[Array], list[Array], list[float]]
 ) -> list[absorbed.Span]:
@@ -366,4 +379,4 @@ def _energy(res: SimulationResult) -> EnergyHistory:
     return EnergyHistory(kinetic=kinetic, elastic=elastic, dissipated=dissipated, external_work=work, initial=initial)
 
 
-ANALYSIS = Analysis(peaks=_peaks, energy=_energy)
+ANALYSIS = Analysis(peaks=_peaks, energy=_energy, extrema=_channel_extrema)

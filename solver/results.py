@@ -328,6 +328,11 @@ class SimulationResult(Labelled):
         """Exact extrema of every channel (located between samples), per body and element."""
         return self.analysis.peaks(self)
 
+    def extrema(self, channels: Sequence[str] | None = None) -> ExtremaPair:
+        """Exact maxima and minima of the given channels (default all), without the rest of :attr:`peaks`."""
+        assert self.analysis.extrema is not None
+        return self.analysis.extrema(self, channels)
+
     @cached_property
     def energy(self) -> EnergyHistory:
         """Energy bookkeeping on the sample grid, each term computed on its own."""

@@ -210,10 +210,10 @@ def batch_peaks(  # noqa: C901, PLR0913 (see above)
     for s in np.nonzero(bad)[0]:
         sub = _scenario(model, P, int(s), kind)
         # the output grid only carries the search grid; keep it within simulate's default sample limit
-        pk = simulate_linear(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).peaks
+        hi, lo = simulate_linear(sub, end_time, max(min(1e-3, float(T[s]) / 50), end_time / 1e6)).extrema(names)
         for j, nm in enumerate(names):
-            out["max"][s, j], out["t_max"][s, j] = pk.max[nm].value, pk.max[nm].time
-            out["min"][s, j], out["t_min"][s, j] = pk.min[nm].value, pk.min[nm].time
+            out["max"][s, j], out["t_max"][s, j] = hi[nm].value, hi[nm].time
+            out["min"][s, j], out["t_min"][s, j] = lo[nm].value, lo[nm].time
     for k in ("max", "t_max"):
         out[k][:, ~want[:, 0]] = np.nan
     for k in ("min", "t_min"):
