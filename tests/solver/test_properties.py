@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import mpmath
 import numpy as np
@@ -54,6 +55,12 @@ def models(draw, damped: bool = True):
         pulse = make_pulse(kind, peak_force=draw(st.floats(1e3, 1e5)), duration=draw(st.floats(0.004, 0.25)))
         loads.append(Load(f"b{draw(st.integers(0, n - 1))}", pulse))
     return LinearModel(bodies, elements, loads)
+
+
+def extremes(res) -> SimpleNamespace:
+    """The exact extrema of every channel of a single run (``.max``, ``.min``), without the energies of peaks."""
+    hi, lo = res.extrema()
+    return SimpleNamespace(max=hi, min=lo)
 
 
 def _segment_force(pulse, a: float, b: float):
@@ -262,7 +269,7 @@ def test_batch_peaks_match_single_runs(kind):
     }
     bp = batch_peaks(base, **{k: (v[:, 0] if k == "duration" else v) for k, v in P.items()})
     for s in range(S):
-        pk = simulate(_scenario(base, P, s, kind), 2.0, 1e-3).peaks
+        pk = extremes(simulate(_scenario(base, P, s, kind), 2.0, 1e-3))
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
             assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
@@ -293,7 +300,7 @@ def test_batch_channel_subsets_agree_with_single_runs(channels):
             [replace(e, stiffness=k[s, j], damping=c[s, j]) for j, e in enumerate(base.elements)],
             base.loads,
         )
-        pk = simulate(m, 2.0, 1e-3).peaks
+        pk = extremes(simulate(m, 2.0, 1e-3))
         for j, name in enumerate(channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
             assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
@@ -336,7 +343,7 @@ def test_batch_finds_a_maximum_between_close_derivative_roots():
         [Load("b0", make_pulse("half_sine", peak_force=-548.4218663972172, duration=0.2963249282393813))],
     )
     end = 6.404283242773614
-    pk = simulate(m, end, 1e-4).peaks
+    pk = extremes(simulate(m, end, 1e-4))
     bp = batch_peaks(m, end_time=end, channels=["b0.displacement"])
     ref = pk.max["b0.displacement"]
     scale = max(abs(ref.value), abs(pk.min["b0.displacement"].value))
@@ -364,7 +371,7 @@ def test_batch_of_overdamped_models_with_an_all_real_spectrum():
             m.bodies, [replace(e, stiffness=float(stiff[s, j])) for j, e in enumerate(m.elements)], m.loads
         )
         assert np.all(np.linalg.eigvals(sub.state_matrices()[0]).imag == 0)
-        pk = simulate(sub, 1.0, 1e-3).peaks
+        pk = extremes(simulate(sub, 1.0, 1e-3))
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
             assert_close_to_scale(bp.max[s, j], pk.max[name].value, scale, BATCH, what=f"{s} max {name}")
@@ -384,7 +391,7 @@ def test_batch_finds_a_maximum_in_the_last_sixteenth_of_a_single_step_piece():
     ]
     m = LinearModel(bodies, els, [Load("b1", make_pulse("triangular", peak_force=-7735.8, duration=0.0329376))])
     bp = batch_peaks(m, end_time=0.34, channels=["b2.displacement"], extrema=["max"])
-    pk = simulate(m, 0.34, 1e-4).peaks
+    pk = extremes(simulate(m, 0.34, 1e-4))
     ref, scale = pk.max["b2.displacement"], abs(pk.min["b2.displacement"].value)
     assert 0.0329376 / 2 * 15 / 16 < ref.time < 0.0329376 / 2
     assert_close_to_scale(bp.max[0, 0], ref.value, scale, BATCH, what="max b2.displacement")
@@ -435,7 +442,7 @@ def test_batch_matches_single_runs_on_random_chains():
         chans = list(rng.choice(every, size=int(rng.integers(1, len(every) + 1)), replace=False))
         ext = [str(rng.choice(["both", "max", "min"])) for _ in chans]
         bp = batch_peaks(m, end_time=end, channels=chans, extrema=ext)
-        pk = simulate(m, end, min(1e-3, T / 50)).peaks
+        pk = extremes(simulate(m, end, min(1e-3, T / 50)))
         for j, (c, e) in enumerate(zip(chans, ext, strict=True)):
             scale = max(abs(pk.max[c].value), abs(pk.min[c].value), 1e-300)
             for side in ("max", "min"):
@@ -452,7 +459,7 @@ def test_batch_falls_back_on_defective_models():
     )
     bp = batch_peaks(m, damping=[[200.0], [150.0]])
     assert list(bp.method) == ["exact-expm", "modal"]
-    pk = simulate(m, 2.0, 1e-3).peaks
+    pk = extremes(simulate(m, 2.0, 1e-3))
     scale = max(abs(pk.max["a.displacement"].value), abs(pk.min["a.displacement"].value))
     assert_close_to_scale(bp.max[0, 0], pk.max["a.displacement"].value, scale, BATCH, what="fallback")
 
@@ -478,7 +485,7 @@ def test_batch_falls_back_on_a_ramp_far_shorter_than_the_slowest_mode():
         )
         bp = batch_peaks(m, end_time=end)
         assert list(bp.method) == [method]
-        pk = simulate(m, end, T / 50).peaks
+        pk = extremes(simulate(m, end, T / 50))
         for j, name in enumerate(bp.channels):
             scale = max(abs(pk.max[name].value), abs(pk.min[name].value))
             assert_close_to_scale(bp.max[0, j], pk.max[name].value, scale, BATCH, what=f"T = {T} max {name}")
@@ -506,14 +513,18 @@ def test_single_run_finds_a_minimum_inside_its_first_search_step():
     m = LinearModel(
         bodies, els, [Load("b1", make_pulse("rectangular", peak_force=906.2380523438165, duration=0.09285651635676313))]
     )
-    coarse = simulate(m, 0.2, 1e-3).peaks.min["b0.displacement"]
+    coarse = extremes(simulate(m, 0.2, 1e-3)).min["b0.displacement"]
     dense = simulate(m, 0.2, 1e-6)
     sampled = float(dense.displacement[0].min())
     assert sampled < m.x0[0] - 4e-5  # the dip is real, far beyond rounding
     scale = float(np.max(np.abs(dense.displacement[0])))
     assert_not_above(coarse.value, sampled, scale, SINGLE_RUN, what="exact minimum against the 1 us samples")
     assert_close_to_scale(
-        coarse.value, dense.peaks.min["b0.displacement"].value, scale, SINGLE_RUN, what="1 ms run against a 1 us run"
+        coarse.value,
+        extremes(dense).min["b0.displacement"].value,
+        scale,
+        SINGLE_RUN,
+        what="1 ms run against a 1 us run",
     )
     assert coarse.time == pytest.approx(float(dense.t[np.argmin(dense.displacement[0])]), abs=1e-6)
     bp = batch_peaks(m, end_time=0.2, channels=["b0.displacement"], extrema=["min"])
@@ -539,7 +550,7 @@ def test_peaks_find_a_maximum_the_load_makes_right_after_the_start():
     dense = simulate(m, 0.002, 1e-7)
     sampled = float(dense.displacement[1].max())
     assert sampled > m.x0[1] + 4e-6
-    coarse = simulate(m, 1.0, 1e-3).peaks.max["b1.displacement"]
+    coarse = extremes(simulate(m, 1.0, 1e-3)).max["b1.displacement"]
     bp = batch_peaks(m, end_time=1.0, channels=["b1.displacement"], extrema=["max"])
     scale = float(np.max(np.abs(dense.displacement[1])))
     for value, time, rel in ((coarse.value, coarse.time, SINGLE_RUN), (bp.max[0, 0], bp.t_max[0, 0], BATCH)):
@@ -569,7 +580,7 @@ def test_batch_accelerations_keep_their_digits_in_a_stiff_chain():
     )
     chans = [f"{b}.acceleration" for b in ("b0", "b1", "b2")]
     bp = batch_peaks(m, end_time=1.0, channels=chans)
-    pk = simulate(m, 1.0, 0.26202582302762006 / 50).peaks
+    pk = extremes(simulate(m, 1.0, 0.26202582302762006 / 50))
     for j, c in enumerate(chans):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
         assert_close_to_scale(bp.max[0, j], pk.max[c].value, scale, BATCH, what=f"max {c}")
@@ -598,7 +609,7 @@ def test_batch_keeps_a_heavy_body_exact_beside_a_light_nearly_undamped_one():
     end = 6.5777672938602825
     bp = batch_peaks(m, end_time=end)
     assert bp.method[0] == "modal"
-    pk = simulate(m, end, 1e-3).peaks
+    pk = extremes(simulate(m, end, 1e-3))
     for j, c in enumerate(bp.channels):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
         assert_close_to_scale(bp.max[0, j], pk.max[c].value, scale, BATCH, what=f"max {c}")
@@ -640,7 +651,7 @@ def test_batch_free_floating_model_falls_back(kind):
         [Load("a", make_pulse(kind, peak_force=1e3, duration=0.05))],
     )
     bp = batch_peaks(m, end_time=0.3)
-    pk = simulate(m, 0.3, 1e-3).peaks
+    pk = extremes(simulate(m, 0.3, 1e-3))
     assert list(bp.method) == ["exact-expm"]
     for j, c in enumerate(bp.channels):
         scale = max(abs(pk.max[c].value), abs(pk.min[c].value))
@@ -659,7 +670,7 @@ def test_batch_fallback_keeps_to_the_sample_limit():
     bp = batch_peaks(m, end_time=30.0, channels=["a.displacement"])
     assert list(bp.method) == ["exact-expm"]
     # undamped: the free oscillation after the pulse reaches its amplitude in every period (0.63 ms)
-    pk = simulate(m, 2e-3, 1e-6).peaks.max["a.displacement"]
+    pk = extremes(simulate(m, 2e-3, 1e-6)).max["a.displacement"]
     assert_close_to_scale(bp.max[0, 0], pk.value, rel=BATCH, what="max a.displacement")
 
 
@@ -680,8 +691,8 @@ def test_single_run_keeps_its_digits_in_a_stiff_light_body():
         ],
         [Load("b0", make_pulse("triangular", peak_force=-8975.926947264508, duration=0.2436441690319933))],
     )
-    coarse = simulate(m, 0.5, 1e-3).peaks
-    fine = simulate(m, 0.5, 1e-5).peaks
+    coarse = extremes(simulate(m, 0.5, 1e-3))
+    fine = extremes(simulate(m, 0.5, 1e-5))
     bp = batch_peaks(m, end_time=0.5, channels=["b0.acceleration"])
     for ref in (fine, coarse):
         scale = max(abs(ref.max["b0.acceleration"].value), abs(ref.min["b0.acceleration"].value))
@@ -708,7 +719,7 @@ def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
         bodies, els, [Load("b3", make_pulse("half_sine", peak_force=5589.665161724003, duration=0.1315195403792244))]
     )
     end = 0.4125405820019457
-    fine = simulate(m, end, 1e-5).peaks
+    fine = extremes(simulate(m, end, 1e-5))
     ref, scale = fine.max["b2.velocity"], max(abs(fine.max["b2.velocity"].value), abs(fine.min["b2.velocity"].value))
     bp = batch_peaks(m, end_time=end, channels=["b2.velocity"])
     assert ref.time == pytest.approx(0.12214794, abs=1e-6)
@@ -716,6 +727,6 @@ def test_batch_finds_two_turns_of_a_plateau_within_one_search_step():
     assert bp.t_max[0, 0] == pytest.approx(ref.time, abs=1e-6)
     # a single run's search grid has the same hole where the output interval sets it (7 ms: 1.4e-6 low)
     for h in (4.3e-3, 7e-3, 2e-2):
-        got = simulate(m, end, h).peaks.max["b2.velocity"]
+        got = extremes(simulate(m, end, h)).max["b2.velocity"]
         assert_close_to_scale(got.value, ref.value, scale, SINGLE_RUN, what=f"h = {h}")
         assert got.time == pytest.approx(ref.time, abs=1e-6)
