@@ -6,9 +6,9 @@ Each quantity is ``E(t) = E(t_k) + int_{t_k}^t P(z)``, with a power ``P`` that i
 functions of the exact state, integrated from a search point. A maximum lies where the power changes sign from +
 to -: in a search step where it does so between the ends, or where the power's own derivative changes sign and the
 turn dips below zero and back (or rises above zero and back). A step whose bound cannot beat the largest value at
-the points is skipped. The turn and the crossing are found by safeguarded secant steps on the state's Taylor
-series (``rho * width <= TAYLOR_RADIUS``), and ``E`` there by 12-point Gauss-Legendre quadrature of the same
-series, exact to rounding.
+the points is skipped. The turn is found by safeguarded secant steps and the crossings, all brackets of a span at
+once, by safeguarded Newton steps, both on the state's Taylor series (``rho * width <= TAYLOR_RADIUS``); ``E``
+there by 12-point Gauss-Legendre quadrature of the same series, exact to rounding.
 """
 
 from __future__ import annotations
@@ -180,12 +180,65 @@ def largest(spans: Sequence[Span]) -> tuple[Array, Array]:
         best[upd], when[upd] = top[upd], span.ts[k][upd]
         if span.rho * width > TAYLOR_RADIUS:
             continue
-        for q, kk, lo, hi in _brackets(span, series, best):
-            tau = _root(partial(series.value, q, kk), lo, hi)
-            value = span.E[q, kk] + series.integral(q, kk, tau)
-            if value > best[q]:
-                best[q], when[q] = value, float(span.ts[kk] + tau)
+        found = _brackets(span, series, best)
+        for c0 in range(0, len(found), _CHUNK):
+            q, kk, lo, hi = (np.array(c) for c in zip(*found[c0 : c0 + _CHUNK], strict=True))
+            batch = _Batch(span, series.degree, kk.astype(np.intp))
+            tau = batch.crossings(q.astype(np.intp), lo.astype(float), hi.astype(float))
+            values = span.E[q, kk] + batch.integrals(q.astype(np.intp), tau)
+            for qq, k1, t1, v in zip(q, kk, tau, values, strict=True):
+                if v > best[qq]:
+                    best[qq], when[qq] = v, float(span.ts[k1] + t1)
     return best, when
+
+
+_CHUNK = 4096  # brackets refined at once
+
+
+class _Batch:
+    """The Taylor series of the state at many points of a span at once, for brackets refined together."""
+
+    def __init__(self, span: Span, degree: int, points: NDArray[np.intp]) -> None:
+        self.span = span
+        T = np.empty((degree + 1, span.A.shape[0], points.size))
+        T[0] = span.S[:, points]
+        for j in range(1, degree + 1):
+            T[j] = span.A @ T[j - 1] / j
+        self.T = T  # (p+1, Na, B)
+        self.powers = np.arange(degree + 1.0)
+
+    def states(self, tau: Array) -> Array:
+        """States ``tau`` (B, m) after each point, by Horner's rule: shape (B, m, Na)."""
+        Z = np.broadcast_to(self.T[-1][:, :, None], (*self.T.shape[1:], tau.shape[1])).copy()
+        for j in range(self.T.shape[0] - 2, -1, -1):
+            Z *= tau[None]
+            Z += self.T[j][:, :, None]
+        return Z.transpose(1, 2, 0)
+
+    def crossings(self, q: NDArray[np.intp], lo: Array, hi: Array) -> Array:
+        """Where power ``q[b]`` crosses from > 0 at ``lo`` to <= 0 at ``hi``: safeguarded Newton, to rounding."""
+        tau = 0.5 * (lo + hi)
+        power, cols = self.span.power, np.arange(q.size)
+        for _ in range(100):
+            Z = self.states(tau[:, None])[:, 0, :]
+            f, df = power.at(Z)[q, cols], power.rate_at(Z, self.span.A)[q, cols]
+            pos = f > 0
+            lo, hi = np.where(pos, tau, lo), np.where(pos, hi, tau)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                new = tau - f / df
+            new = np.where((df != 0) & (lo <= new) & (new <= hi), new, 0.5 * (lo + hi))
+            done = (np.abs(new - tau) <= 4e-16 * np.maximum(np.abs(hi), 1e-300)) | (f == 0)
+            tau = np.where(f == 0, tau, new)
+            if done.all():
+                break
+        return tau
+
+    def integrals(self, q: NDArray[np.intp], tau: Array) -> Array:
+        """``int_0^tau[b]`` of power ``q[b]`` from each point (12-point Gauss-Legendre)."""
+        nodes = 0.5 * tau[:, None] * (1 + _GL_X[None, :])  # (B, 12)
+        Z = self.states(nodes)  # (B, 12, Na)
+        P = self.span.power.at(Z.reshape(-1, Z.shape[-1])).reshape(-1, tau.size, _GL_X.size)
+        return 0.5 * tau * (P[q, np.arange(q.size)] @ _GL_W)
 
 
 def values_at(spans: Sequence[Span], t: float) -> Array:
