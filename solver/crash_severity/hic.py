@@ -174,7 +174,7 @@ def hic(t: ArrayLike, a_g: ArrayLike, *, window: float = 0.015) -> HIC:  # noqa:
     n = t.size
     c = cumulative(t, a)
     amax = float(a.max())
-    if amax == 0.0:
+    if amax**1.5 * wt == 0.0:  # no pulse, or one whose HIC is below the smallest float
         return HIC(0.0, None, None, float(window))
     step = _uniform_step(t)
     # sample-window offsets (k <= kmax) and cell-pair offsets (k <= kcell), one offset of slack for rounding

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from solver import G0, NEEDS_IMPACT_SPEED, SEVERITY_KEYS
@@ -144,6 +144,7 @@ def test_a_force_pulse_run_has_no_impact_speed(client):
         [{}, {"filters": "none"}, {"filters": "none", "asi_method": "en1317-2010"}, {"asi_method": "en1317-1998"}]
     ),
 )
+@example(dt=1e-3, before=1, after=20, level=1e-300, jumps=False, ragged=False, params={})
 def test_no_accepted_upload_answers_500(client, dt, before, after, level, jumps, ragged, params):
     t = np.arange(-before, after + 1) * dt
     if ragged:

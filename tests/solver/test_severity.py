@@ -830,6 +830,13 @@ def test_bad_options_raise_value_error(kwargs, match):
         severity(t, np.zeros(t.size), **kwargs)
 
 
+def test_hic_of_a_vanishing_pulse_is_its_closed_form_or_zero():
+    # a constant level a for longer than the window: HIC = window a^2.5, until that is below the smallest float
+    t = np.linspace(0.0, 0.1, 101)
+    assert_close_to_scale(hic(t, np.full(t.size, 1e-100), window=0.015).value, 0.015e-250, rel=PULSE, what="HIC")
+    assert hic(t, np.full(t.size, 1e-250), window=0.015).value == 0.0
+
+
 def test_a_record_without_impact_speed_omits_what_needs_one():
     # a push of A for T then free motion: delta-v is A T, reached at T and kept to the end
     A, T = 80.0, 0.04
