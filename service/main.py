@@ -29,6 +29,7 @@ from .simulations import routes as simulations
 from .simulations import service as simulation_jobs
 from .studies import driver as study_jobs
 from .studies import routes as studies
+from .views import docs, pages
 
 log = logging.getLogger(__name__)
 WARM_UP = "service.simulations.worker:warm_up"
@@ -89,12 +90,15 @@ def create_app(
         description="Post a crash scenario (SI units), get time histories, peak and energy metrics. The solver is "
         "exact for linear lumped models; see docs/model.md for the model and the paper's typos.",
         lifespan=lifespan,
+        docs_url=None,  # served from the service's own assets by views.docs, not from a CDN
+        redoc_url=None,
         # no OpenTelemetry exporter is configured: its spans per operation cost a third of a request
         telemetry={"tracing": False, "metrics": False, "logs": False, "operation_spans": False},
     )
     add_exception_handlers(app)
-    for module in (simulations, pulses, calibrations, studies, presets, analysis, health):
+    for module in (simulations, pulses, calibrations, studies, presets, analysis, health, docs, pages):
         app.include_router(module.router)
+    docs.mount_static(app)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(StartupRefusal)
     return app

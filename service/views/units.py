@@ -1,0 +1,122 @@
+# SPDX-License-Identifier: BSD-3-Clause
+"""Unit systems of reads: SI (as stored) or engineering (mm, ms, g, km/h, kN, kJ), by channel and metric name."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+
+UnitSystem = Literal["si", "engineering"]
+STANDARD_GRAVITY = 9.80665  # m/s^2 per g
+
+#: SI unit -> (engineering unit, factor that turns an SI value into it)
+ENGINEERING: dict[str, tuple[str, float]] = {
+    "m": ("mm", 1e3),
+    "s": ("ms", 1e3),
+    "m/s": ("km/h", 3.6),
+    "m/s^2": ("g", 1.0 / STANDARD_GRAVITY),
+    "N": ("kN", 1e-3),
+    "J": ("kJ", 1e-3),
+}
+
+_CHANNEL_UNITS = {
+    "displacement": "m",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "force": "N",
+    "deformation": "m",
+    "state": "",
+}
+
+# metric name fragments and their SI unit, the first that matches wins (order matters: "time_of_x" is a time)
+_METRIC_UNITS = (
+    ("t_", "s"),
+    ("time", "s"),
+    ("coefficient", ""),
+    ("count", ""),
+    ("state", ""),
+    ("energy", "J"),
+    ("residual", "J"),
+    ("work", "J"),
+    ("kinetic", "J"),
+    ("potential", "J"),
+    ("dissipated", "J"),
+    ("plastic", "J"),
+    ("force", "N"),
+    ("acceleration", "m/s^2"),
+    ("deceleration", "m/s^2"),
+    ("velocity", "m/s"),
+    ("speed", "m/s"),
+    ("displacement", "m"),
+    ("deformation", "m"),
+    ("crush", "m"),
+    ("permanent_set", "m"),
+    ("gap", "m"),
+)
+
+
+def channel_unit(name: str) -> str:
+    """SI unit of a history channel (``chassis.displacement`` -> m, ``energy.kinetic`` -> J)."""
+    head, _, quantity = name.rpartition(".")
+    if head == "energy":
+        return "J"
+    return _CHANNEL_UNITS.get(quantity, "")
+
+
+def metric_unit(key: str) -> str:
+    """SI unit of a metric key (``max_displacement`` -> m, ``t_max_velocity`` -> s)."""
+    if key.startswith("t_"):
+        return "s"
+    for fragment, unit in _METRIC_UNITS:
+        if fragment in key:
+            return unit
+    return ""
+
+
+def convert(unit: str, system: UnitSystem) -> tuple[str, float]:
+    """The unit shown in ``system`` and the factor from SI."""
+    if system == "si" or unit not in ENGINEERING:
+        return unit, 1.0
+    return ENGINEERING[unit]
+
+
+def scale_array(values: np.ndarray, unit: str, system: UnitSystem) -> tuple[np.ndarray, str]:
+    """Values converted from SI into ``system``, and their unit."""
+    shown, factor = convert(unit, system)
+    return (values * factor if factor != 1.0 else values), shown
+
+
+def scale_metrics(metrics: dict[str, Any] | None, system: UnitSystem) -> dict[str, Any] | None:
+    """A metrics document (groups of ``key: value``) in ``system``; ``units`` maps each group's keys to units."""
+    if metrics is None:
+        return None
+    out: dict[str, Any] = {}
+    units: dict[str, dict[str, str]] = {}
+    for group, values in metrics.items():
+        if not isinstance(values, dict):
+            out[group] = values
+            continue
+        out[group], units[group] = _scale_group(values, system)
+    out["units"] = units
+    return out
+
+
+def _scale_group(values: dict[str, Any], system: UnitSystem) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One metric group (nested groups such as elements recurse)."""
+    got: dict[str, Any] = {}
+    units: dict[str, Any] = {}
+    for key, v in values.items():
+        if isinstance(v, dict):
+            got[key], units[key] = _scale_group(v, system)
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            shown, factor = convert(metric_unit(key), system)
+            got[key], units[key] = v * factor, shown
+        else:
+            got[key] = v
+    return got, units
+
+
+def label(name: str, unit: str) -> str:
+    """An axis or CSV header label: ``name [unit]`` (no brackets for a dimensionless quantity)."""
+    return f"{name} [{unit}]" if unit else name
