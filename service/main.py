@@ -30,6 +30,7 @@ from .simulations import service as simulation_jobs
 from .studies import driver as study_jobs
 from .studies import routes as studies
 from .views import docs, pages
+from .views import routes as plots
 
 log = logging.getLogger(__name__)
 WARM_UP = "service.simulations.worker:warm_up"
@@ -96,7 +97,7 @@ def create_app(
         telemetry={"tracing": False, "metrics": False, "logs": False, "operation_spans": False},
     )
     add_exception_handlers(app)
-    for module in (simulations, pulses, calibrations, studies, presets, analysis, health, docs, pages):
+    for module in (simulations, pulses, calibrations, studies, presets, analysis, health, plots, docs, pages):
         app.include_router(module.router)
     docs.mount_static(app)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)

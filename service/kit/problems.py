@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import difflib
 import logging
 from typing import Any
 
@@ -183,3 +184,26 @@ def add_exception_handlers(app: FastAPI) -> None:
                 "instance": str(request.url.path),
             }
         )
+
+
+def unknown_choice(
+    given: str, choices: list[str], *, what: str, pointer: str, source: str = "query", code: str | None = None
+) -> InvalidScenario:
+    """A 422 for a name that is not one of ``choices``: it lists them and names the closest match."""
+    close = difflib.get_close_matches(given, choices, n=1, cutoff=0.4)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    shown = choices if len(choices) <= 60 else [*choices[:60], f"... ({len(choices) - 60} more)"]
+    return InvalidScenario(
+        f"unknown {what} {given!r}{hint}",
+        errors=[
+            {
+                "source": source,
+                "pointer": pointer,
+                "field": pointer.strip("/").replace("/", ".") or source,
+                "detail": f"unknown {what} {given!r}{hint}",
+                "code": code or f"unknown_{what.replace(' ', '_')}",
+                "choices": shown,
+                "closest": close[0] if close else None,
+            }
+        ],
+    )

@@ -59,7 +59,7 @@ _METRIC_UNITS = (
 def channel_unit(name: str) -> str:
     """SI unit of a history channel (``chassis.displacement`` -> m, ``energy.kinetic`` -> J)."""
     head, _, quantity = name.rpartition(".")
-    if head == "energy":
+    if head == "energy" or head.startswith("energy."):
         return "J"
     return _CHANNEL_UNITS.get(quantity, "")
 
