@@ -7,12 +7,12 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Header, Path, Query, Request, Response
-from fastapi.responses import PlainTextResponse
+from fastapi.responses import StreamingResponse
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
-from ..kit.csv_export import to_csv
+from ..kit.csv_export import csv_chunks
 from ..kit.deps import RunnerDep, SessionDep, SettingsDep
 from ..kit.http import operation_response
 from ..kit.jobs import TERMINAL, JobState
@@ -20,6 +20,8 @@ from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario
 from ..kit.settings import Settings
 from ..pulses.schemas import SeverityReport
+from ..views.decimate import minmax_indices, window
+from ..views.units import UnitSystem, channel_unit, label, scale_array, scale_metrics
 from . import repository as repo
 from . import service as svc
 from .build import Run
@@ -136,17 +138,32 @@ def list_simulations(
     )
 
 
+UnitsQuery = Annotated[
+    UnitSystem | None,
+    Query(
+        description="Unit system of the numbers: si (m, s, m/s, m/s^2, N, J; the default) or engineering (mm, ms, "
+        "km/h, g, kN, kJ); given, the metrics carry a 'units' map"
+    ),
+]
+
+
 @router.get("/{sim_id}", response_model=SimulationResource, responses=PROBLEMS)
-def get_simulation(sim_id: SimulationID, session: SessionDep) -> SimulationResource:
+def get_simulation(sim_id: SimulationID, session: SessionDep, units: UnitsQuery = None) -> SimulationResource:
     """One simulation with its state and, when succeeded, its metrics."""
-    return SimulationResource.model_validate(svc.to_resource(svc.read_simulation(session=session, sim_id=sim_id)))
+    res = svc.to_resource(svc.read_simulation(session=session, sim_id=sim_id))
+    if units is not None:
+        res["metrics"] = scale_metrics(res["metrics"], units)
+    return SimulationResource.model_validate(res)
 
 
 @router.get(
     "/{sim_id}/timeseries",
     response_model=TimeSeries,
     responses={
-        200: {"content": {"text/csv": {}}, "description": "JSON, or CSV with a header row time,<channel>,..."},
+        200: {
+            "content": {"text/csv": {}},
+            "description": "JSON, or CSV (streamed) with a header row time [s],<channel> [unit],...",
+        },
         **PROBLEMS,
     },
 )
@@ -156,15 +173,38 @@ def get_timeseries(
     channels: Annotated[str | None, Query(description="Comma-separated channel names")] = None,
     format: Annotated[Literal["json", "csv"] | None, Query(description="Response format")] = None,
     accept: Annotated[str | None, Header()] = None,
+    start: Annotated[float | None, Query(description="First time kept [s] (SI whatever the units)")] = None,
+    end: Annotated[float | None, Query(description="Last time kept [s] (SI whatever the units)")] = None,
+    max_points: Annotated[
+        int | None,
+        Query(
+            ge=4,
+            le=10_000_000,
+            description="At most about this many samples: min-max decimation, each bucket keeps the samples of "
+            "every selected channel's minimum and maximum, so no peak is lost",
+        ),
+    ] = None,
+    units: UnitsQuery = None,
 ) -> Response:
-    """Time histories of a succeeded run, as JSON or CSV."""
+    """Time histories of a succeeded run, as JSON or CSV, windowed and decimated on request."""
     sim = svc.get_simulation(session=session, sim_id=sim_id)
     wanted = [c.strip() for c in channels.split(",") if c.strip()] if channels else None
     t, data = svc.timeseries(session=session, sim=sim, channels=wanted)
+    w = window(t, start, end)
+    t, data = t[w], {k: v[w] for k, v in data.items()}
+    if max_points is not None:
+        keep = minmax_indices(list(data.values()), max_points)
+        t, data = t[keep], {k: v[keep] for k, v in data.items()}
+    system: UnitSystem = units or "si"
+    t, t_unit = scale_array(t, "s", system)
+    shown: dict[str, str] = {"time": t_unit}
+    for k in data:
+        data[k], shown[k] = scale_array(data[k], channel_unit(k), system)
     as_csv = format == "csv" or (format is None and accept is not None and "text/csv" in accept)
     if as_csv:
-        return PlainTextResponse(to_csv(t, data), media_type="text/csv")
-    return FastJSON({"time": t, "channels": data})
+        header = [label(k, u) for k, u in shown.items()]
+        return StreamingResponse(csv_chunks(t, data, header), media_type="text/csv")
+    return FastJSON({"time": t, "channels": data, "units": shown})
 
 
 Cfc = Literal["60", "180", "600", "1000", "none"]

@@ -479,8 +479,11 @@ class SimulationList(BaseModel):
 class TimeSeries(BaseModel):
     """Time histories on the output grid."""
 
-    time: list[float] = Field(description="Sample times [s]")
+    time: list[float] = Field(description="Sample times [s] (engineering units: [ms])")
     channels: dict[str, list[float]] = Field(
         description="<body>.displacement [m] | velocity [m/s] | acceleration [m/s^2], <element>.force [N] | "
-        "deformation [m], energy.<term> [J]"
+        "deformation [m], energy.<term> [J] (engineering units: mm, km/h, g, kN, kJ)"
+    )
+    units: dict[str, str] = Field(
+        default_factory=dict, description="The unit of 'time' [s or ms] and of each channel, in the chosen system"
     )

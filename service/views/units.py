@@ -31,7 +31,6 @@ _CHANNEL_UNITS = {
 
 # metric name fragments and their SI unit, the first that matches wins (order matters: "time_of_x" is a time)
 _METRIC_UNITS = (
-    ("t_", "s"),
     ("time", "s"),
     ("coefficient", ""),
     ("count", ""),
@@ -88,33 +87,30 @@ def scale_array(values: np.ndarray, unit: str, system: UnitSystem) -> tuple[np.n
 
 
 def scale_metrics(metrics: dict[str, Any] | None, system: UnitSystem) -> dict[str, Any] | None:
-    """A metrics document (groups of ``key: value``) in ``system``; ``units`` maps each group's keys to units."""
+    """A metrics document in ``system``, with ``units``: the unit of every number, in the same nesting."""
     if metrics is None:
         return None
-    out: dict[str, Any] = {}
-    units: dict[str, dict[str, str]] = {}
-    for group, values in metrics.items():
-        if not isinstance(values, dict):
-            out[group] = values
-            continue
-        out[group], units[group] = _scale_group(values, system)
-    out["units"] = units
-    return out
+    out, units = _scale(metrics, system, "")
+    return out | {"units": units}
 
 
-def _scale_group(values: dict[str, Any], system: UnitSystem) -> tuple[dict[str, Any], dict[str, Any]]:
-    """One metric group (nested groups such as elements recurse)."""
-    got: dict[str, Any] = {}
-    units: dict[str, Any] = {}
-    for key, v in values.items():
-        if isinstance(v, dict):
-            got[key], units[key] = _scale_group(v, system)
-        elif isinstance(v, int | float) and not isinstance(v, bool):
-            shown, factor = convert(metric_unit(key), system)
-            got[key], units[key] = v * factor, shown
-        else:
-            got[key] = v
-    return got, units
+def _scale(values: Any, system: UnitSystem, inherited: str) -> tuple[Any, Any]:
+    """A nested metric value converted, and its units (a dict's numbers take their key's unit, else the group's)."""
+    if isinstance(values, dict):
+        got: dict[str, Any] = {}
+        units: dict[str, Any] = {}
+        for key, v in values.items():
+            got[key], u = _scale(v, system, metric_unit(key) or inherited)
+            if u is not None:
+                units[key] = u
+        return got, units
+    if isinstance(values, list):
+        pairs = [_scale(v, system, inherited) for v in values]
+        return [p[0] for p in pairs], [p[1] for p in pairs]
+    if isinstance(values, int | float) and not isinstance(values, bool):
+        shown, factor = convert(inherited, system)
+        return values * factor, shown
+    return values, None
 
 
 def label(name: str, unit: str) -> str:

@@ -127,10 +127,10 @@ def test_timeseries_json_csv_and_selection(client):
     csv = client.get(url, params={"format": "csv", "channels": "chassis.displacement"})
     assert csv.headers["content-type"].startswith("text/csv")
     lines = csv.text.strip().split("\n")
-    assert lines[0] == "time,chassis.displacement" and len(lines) == 2002
+    assert lines[0] == "time [s],chassis.displacement [m]" and len(lines) == 2002
     assert float(lines[157].split(",")[1]) == exact.displacement[3][156]
     via_accept = client.get(url, headers={"Accept": "text/csv"})
-    assert via_accept.text.split("\n")[0].startswith("time,")
+    assert via_accept.text.split("\n")[0].startswith("time [s],")
     assert_problem(client.get(url, params={"channels": "chassis.nope"}), 422, "/channels")
 
 

@@ -3,9 +3,7 @@
 
 from __future__ import annotations
 
-import io
 import re
-import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
@@ -13,7 +11,14 @@ import pytest
 from service.views.decimate import minmax_indices, window
 from service.views.units import STANDARD_GRAVITY, channel_unit, metric_unit
 
-from ..conftest import wait_done
+from ..accuracy import SAME, assert_close_to_scale
+
+
+def close(got, want):
+    """One number by two code paths: a unit conversion is one multiplication."""
+    assert_close_to_scale(got, want, rel=SAME, what="unit conversion")
+    return True
+
 
 ASSET = re.compile(r"""(?:src|href)\s*=\s*["']([^"']+)["']""")
 
@@ -45,3 +50,57 @@ def test_landing_page_links_docs_presets_and_recent_runs(client):
     local_only(resp.text)
     for needle in ('href="/docs"', 'href="/redoc"', "paper-2026", "barrier-four-mass", f"/simulations/{sim['id']}"):
         assert needle in resp.text
+
+
+def test_min_max_decimation_keeps_every_peak_and_both_ends():
+    t = np.linspace(0.0, 1.0, 100_001)
+    y = np.sin(40 * t) + 0.3 * np.sin(900 * t)
+    y[31_337] = 5.0  # a one-sample spike
+    z = -np.cos(7 * t)
+    keep = minmax_indices([y, z], 500)
+    assert keep[0] == 0 and keep[-1] == t.size - 1 and keep.size <= 502
+    assert np.all(np.diff(keep) > 0)
+    for ch in (y, z):
+        assert ch[keep].max() == ch.max() and ch[keep].min() == ch.min()
+    assert 31_337 in keep
+    s = window(t, 0.25, 0.5)
+    assert t[s][0] >= 0.25 and t[s][-1] <= 0.5 and t[s.start - 1] < 0.25 and t[s.stop] > 0.5
+    assert minmax_indices([y], 10**6).size == t.size
+
+
+def test_units_of_channels_and_metrics():
+    assert channel_unit("chassis.acceleration") == "m/s^2" and channel_unit("energy.elastic.beam_box_left") == "J"
+    assert channel_unit("front.state") == ""
+    assert metric_unit("t_max_displacement") == "s" and metric_unit("coefficient_of_restitution") == ""
+    assert metric_unit("impact_speed") == "m/s" and metric_unit("permanent_set") == "m"
+
+
+def test_reads_in_engineering_units_windowed_and_decimated(client):
+    sim = client.post("/v1/simulations", params={"wait": "true"}, json={}).json()
+    url = f"/v1/simulations/{sim['id']}"
+    si = sim["metrics"]["chassis"]
+    eng = client.get(url, params={"units": "engineering"}).json()["metrics"]
+    assert close(eng["chassis"]["max_displacement"], si["max_displacement"] * 1e3)
+    assert close(eng["chassis"]["max_acceleration"], si["max_acceleration"] / STANDARD_GRAVITY)
+    assert close(eng["chassis"]["t_max_displacement"], si["t_max_displacement"] * 1e3)
+    assert close(eng["chassis"]["max_velocity"], si["max_velocity"] * 3.6)
+    assert eng["units"]["chassis"]["max_velocity"] == "km/h" and eng["units"]["energy"]["initial"] == "kJ"
+    assert eng["units"]["elements"]["beam_box_left"]["max_force"] == "kN"
+    assert "units" not in client.get(url).json()["metrics"]
+    full = client.get(f"{url}/timeseries", params={"channels": "chassis.acceleration"}).json()
+    part = client.get(
+        f"{url}/timeseries",
+        params={"channels": "chassis.acceleration", "start": 0.1, "end": 0.5, "max_points": 50, "units": "engineering"},
+    ).json()
+    assert part["units"] == {"time": "ms", "chassis.acceleration": "g"}
+    assert 100.0 <= part["time"][0] and part["time"][-1] <= 500.0 and len(part["time"]) <= 52
+    a = np.array(full["channels"]["chassis.acceleration"])
+    t = np.array(full["time"])
+    inside = a[(t >= 0.1) & (t <= 0.5)]
+    got = np.array(part["channels"]["chassis.acceleration"]) * STANDARD_GRAVITY
+    assert close(got.max(), inside.max()) and close(got.min(), inside.min())
+    csv = client.get(
+        f"{url}/timeseries", params={"format": "csv", "units": "engineering", "channels": "chassis.velocity"}
+    )
+    assert csv.headers["content-type"].startswith("text/csv")
+    assert csv.text.splitlines()[0] == "time [ms],chassis.velocity [km/h]" and len(csv.text.splitlines()) == 2002
