@@ -25,7 +25,16 @@ from ..views.units import UnitSystem, channel_unit, label, scale_array, scale_me
 from . import repository as repo
 from . import service as svc
 from .build import Run
-from .schemas import BARRIER_EXAMPLE, PAPER_EXAMPLE, Scenario, SimulationList, SimulationResource, TimeSeries
+from .schemas import (
+    BARRIER_EXAMPLE,
+    PAPER_EXAMPLE,
+    Scenario,
+    SimulationList,
+    SimulationRequest,
+    SimulationResource,
+    TimeSeries,
+)
+from .start import requested_scenario
 
 router = APIRouter(prefix="/v1/simulations", tags=["simulations"])
 SimulationID = Annotated[str, Path(description="Simulation id (UUID)", max_length=64)]
@@ -51,19 +60,24 @@ async def create_simulation(
     settings: SettingsDep,
     runner: RunnerDep,
     scenario: Annotated[
-        Scenario | None,
+        SimulationRequest | None,
         Body(
             openapi_examples={
                 "paper": {"summary": "The paper's baseline", "value": PAPER_EXAMPLE},
                 "barrier": {"summary": "A free model into a rigid wall", "value": BARRIER_EXAMPLE},
+                "preset": {
+                    "summary": "A preset with overrides at dotted paths",
+                    "value": {"preset": "barrier-four-mass", "overrides": {"impact.speed": 12.0}},
+                },
             }
         ),
     ] = None,
     wait: Annotated[bool, Query(description="Wait (bounded) for the result and answer 201 when done")] = False,
     idempotency_key: Annotated[str | None, Header(alias="Idempotency-Key", max_length=200)] = None,
 ) -> FastJSON:
-    """Accept a scenario and run it in the worker pool."""
-    sim, run = await run_in_threadpool(_accept, session, settings, scenario or Scenario(), idempotency_key)
+    """Accept a scenario (or a preset with overrides) and run it in the worker pool."""
+    request = requested_scenario(scenario) if scenario is not None else Scenario()
+    sim, run = await run_in_threadpool(_accept, session, settings, request, idempotency_key)
     if run is not None:
         runner.submit(svc.KIND, sim.id, run)
     if wait and sim.state not in TERMINAL:

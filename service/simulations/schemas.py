@@ -445,6 +445,54 @@ class Scenario(Strict):
         return self
 
 
+class SimulationRequest(Scenario):
+    """A scenario, or a preset by name with ``overrides``: dotted scenario paths (as studies use) to values."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                PAPER_EXAMPLE,
+                {"preset": "barrier-four-mass", "overrides": {"impact.speed": 12.0}},
+            ]
+        },
+    )
+
+    preset: str | None = Field(
+        None, max_length=100, description="A preset name (GET /v1/presets); the scenario's other fields stay unset"
+    )
+    overrides: dict[str, Annotated[float, Field(allow_inf_nan=False)]] | None = Field(
+        None,
+        max_length=200,
+        description="Dotted path -> value in the path's SI unit (e.g. 'impact.speed': 12.0 [m/s], "
+        "'model.elements.front_structure.stiffness': 8e5 [N/m]); with preset only",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_alone(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        errors: list[InitErrorDetails] = []
+        if data.get("preset") is None and data.get("overrides") is not None:
+            errors.append(field_error(("overrides",), "preset_only", "overrides need a preset", None))
+        mixed = sorted(set(data) & {"vehicle", "model", "impact", "simulation"})
+        if data.get("preset") is not None and mixed:
+            errors.append(
+                field_error(
+                    (mixed[0],), "preset_and_scenario", "give a preset with overrides, or a scenario, not both", None
+                )
+            )
+        if errors:
+            raise ValidationError.from_exception_data("SimulationRequest", errors)
+        return data
+
+    def scenario(self) -> Scenario:
+        """The scenario part, not validated again."""
+        fields = {k: getattr(self, k) for k in Scenario.model_fields}
+        return Scenario.model_construct(_fields_set=self.model_fields_set - {"preset", "overrides"}, **fields)
+
+
 State = Literal["queued", "running", "succeeded", "failed"]
 
 

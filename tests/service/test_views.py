@@ -8,6 +8,7 @@ import re
 import numpy as np
 import pytest
 
+from service.presets.catalog import PRESETS
 from service.views.decimate import minmax_indices, window
 from service.views.units import STANDARD_GRAVITY, channel_unit, metric_unit
 
@@ -104,3 +105,55 @@ def test_reads_in_engineering_units_windowed_and_decimated(client):
     )
     assert csv.headers["content-type"].startswith("text/csv")
     assert csv.text.splitlines()[0] == "time [ms],chassis.velocity [km/h]" and len(csv.text.splitlines()) == 2002
+
+
+def test_a_simulation_starts_from_a_preset_with_overrides(client):
+    resp = client.post(
+        "/v1/simulations",
+        params={"wait": "true"},
+        json={"preset": "barrier-four-mass", "overrides": {"impact.speed": 12.0}, "name": "slower"},
+    )
+    assert resp.status_code == 201, resp.text
+    sim = resp.json()
+    assert sim["name"] == "slower" and sim["scenario"]["impact"]["speed"] == 12.0
+    assert sim["metrics"]["impact"]["impact_speed"] == 12.0
+    same = PRESETS["barrier-four-mass"].scenario.model_dump(mode="json")
+    same["impact"]["speed"] = 12.0
+    same["name"] = "slower"
+    assert sim["scenario"] == same
+    plain = client.post("/v1/simulations", params={"wait": "true"}, json={"preset": "paper-2026"}).json()
+    assert plain["name"] == "paper-2026" and plain["scenario"] == PRESETS["paper-2026"].scenario.model_dump(mode="json")
+    indexed = client.post(
+        "/v1/simulations",
+        params={"wait": "true"},
+        json={"preset": "camry-2018-sdof", "overrides": {"model.elements.0.stiffness": 8e5}},
+    ).json()
+    assert indexed["scenario"]["model"]["elements"][0]["stiffness"] == 8e5
+
+
+@pytest.mark.parametrize(
+    ("body", "pointer", "closest"),
+    [
+        ({"preset": "barrier-4-mass"}, "/preset", "barrier-four-mass"),
+        (
+            {"preset": "paper-2026", "overrides": {"impact.peak_forse": 1.0}},
+            "/overrides/impact.peak_forse",
+            "impact.peak_force",
+        ),
+        (
+            {"preset": "paper-2026", "overrides": {"vehicle.chassis.mass": -1.0}},
+            "/overrides/vehicle.chassis.mass",
+            None,
+        ),
+        ({"preset": "paper-2026", "vehicle": {}}, "/vehicle", None),
+        ({"overrides": {"impact.duration": 0.1}}, "/overrides", None),
+    ],
+)
+def test_preset_mistakes_answer_422_and_store_nothing(client, body, pointer, closest):
+    resp = client.post("/v1/simulations", json=body)
+    assert resp.status_code == 422 and resp.headers["content-type"].startswith("application/problem+json"), resp.text
+    err = resp.json()["errors"][0]
+    assert err["pointer"] == pointer, err
+    if closest:
+        assert err["closest"] == closest and closest in err["choices"]
+    assert client.get("/v1/simulations").json()["simulations"] == []
