@@ -14,6 +14,8 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from . import mistakes
+
 log = logging.getLogger(__name__)
 PROBLEM = "application/problem+json"
 TYPE_BASE = "https://crashlpm.dev/problems/"
@@ -34,7 +36,8 @@ class Problem(BaseModel):
 
 #: the ``responses=`` of a route: its problem documents in the OpenAPI description
 PROBLEMS: dict[int | str, dict[str, Any]] = {
-    code: {"model": Problem, "content": {"application/problem+json": {}}} for code in (404, 409, 413, 415, 422, 503)
+    code: {"model": Problem, "content": {"application/problem+json": {}}}
+    for code in (400, 404, 409, 413, 415, 422, 503)
 }
 
 
@@ -113,21 +116,60 @@ def pointer(loc: tuple[Any, ...] | list[Any]) -> str:
     return "/" + "/".join(parts)
 
 
-def _validation_errors(exc: RequestValidationError) -> list[dict[str, Any]]:
+def _validation_errors(exc: RequestValidationError, request: Request) -> list[dict[str, Any]]:
     out = []
     for err in exc.errors():
         loc = list(err.get("loc", ()))
         source = loc.pop(0) if loc and loc[0] in ("body", "query", "path", "header") else "body"
-        out.append(
+        one = {
+            "source": source,
+            "pointer": pointer(loc),
+            "field": ".".join(map(str, loc)) or source,
+            "detail": err.get("msg", "invalid"),
+            "code": err.get("type", "invalid"),
+        }
+        if one["code"] == "extra_forbidden" and source == "body":
+            one.update(mistakes.unknown_field_hint(request, loc))
+        out.append(one)
+    return out
+
+
+def _malformed(exc: RequestValidationError, request: Request) -> JSONResponse | None:
+    """400 for a body that does not parse (line, column, reason); 415 for a body that is not JSON at all."""
+    errors = exc.errors()
+    first = errors[0] if errors else {}
+    if first.get("type") == "json_invalid":
+        at = tuple(first.get("loc", ()))
+        pos = at[-1] if at and isinstance(at[-1], int) else 0
+        line, column = mistakes.line_column(exc.body or "", pos)
+        reason = (first.get("ctx") or {}).get("error", "invalid JSON")
+        return problem_response(
             {
-                "source": source,
-                "pointer": pointer(loc),
-                "field": ".".join(map(str, loc)) or source,
-                "detail": err.get("msg", "invalid"),
-                "code": err.get("type", "invalid"),
+                "type": TYPE_BASE + "malformed-json",
+                "title": "Malformed JSON",
+                "status": 400,
+                "detail": f"the body is not valid JSON: {reason} at line {line}, column {column}",
+                "instance": str(request.url.path),
+                "line": line,
+                "column": column,
+                "reason": reason,
             }
         )
-    return out
+    body_level = [e for e in errors if tuple(e.get("loc", ())) == ("body",) and e.get("type") in mistakes.NOT_A_BODY]
+    if body_level and not mistakes.is_json(request):
+        given = request.headers.get("content-type") or "none"
+        return problem_response(
+            {
+                "type": TYPE_BASE + "unsupported-media-type",
+                "title": "Unsupported media type",
+                "status": 415,
+                "detail": f"send the body as {mistakes.JSON_MEDIA} (content-type: {given})",
+                "instance": str(request.url.path),
+                "accepted": [mistakes.JSON_MEDIA],
+            },
+            headers={"Accept-Post": mistakes.JSON_MEDIA},
+        )
+    return None
 
 
 def add_exception_handlers(app: FastAPI) -> None:
@@ -139,7 +181,10 @@ def add_exception_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = _validation_errors(exc)
+        malformed = _malformed(exc, request)
+        if malformed is not None:
+            return malformed
+        errors = _validation_errors(exc, request)
         fields = ", ".join(e["field"] for e in errors[:5])
         return problem_response(
             {

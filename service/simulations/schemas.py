@@ -13,7 +13,7 @@ from pydantic_core import InitErrorDetails
 from solver import Contact, ElasticPlastic, Element
 
 from ..kit.problems import Problem
-from ..kit.schemas import Strict, field_error
+from ..kit.schemas import Advice, Strict, field_error
 
 
 class Bounds(NamedTuple):
@@ -515,6 +515,11 @@ class SimulationResource(BaseModel):
         "[m], absorbed and dissipated energy [J]; 'energy': final energy terms [J]",
     )
     links: dict[str, str] = Field(default_factory=dict)
+    warnings: list[Advice] = Field(
+        default_factory=list,
+        description="Valid but implausible input (e.g. a bumper over 100 kg, an impact over 40 m/s, a mass ratio "
+        "over 1e6): each with a JSON pointer, a message and a hint; the run goes on",
+    )
 
 
 class SimulationList(BaseModel):

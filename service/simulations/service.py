@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 from ..kit.codec import unpack
 from ..kit.db import as_utc, session_scope, utcnow
 from ..kit.jobs import TERMINAL, JobState
-from ..kit.problems import IdempotencyConflict, InvalidScenario, NotFound, NotReady
+from ..kit.problems import IdempotencyConflict, InvalidScenario, NotFound, NotReady, unknown_choice
 from ..kit.runner import JobContext, JobFailed, JobKind
 from ..kit.settings import Settings
 from ..pulses.severity import severity_report, simulation_series
@@ -24,6 +24,7 @@ from . import worker
 from .build import Run, build_run, canonical_hash, solver_model
 from .metrics import METRIC_KEYS, derivation_of, expand_channels
 from .models import Simulation
+from .plausibility import scenario_warnings
 from .schemas import Scenario
 
 METRIC_FILTER = re.compile(r"^(?P<metric>[A-Za-z0-9_]+\.[A-Za-z0-9_]+)_(?P<op>lt|le|gt|ge)$")
@@ -171,7 +172,13 @@ def to_resource(sim: Any) -> dict[str, Any]:
         "scenario": sim.scenario,
         "error": sim.error if sim.state == JobState.failed else None,
         "metrics": sim.metrics if sim.state == JobState.succeeded else None,
-        "links": {"self": f"/v1/simulations/{sim.id}", "timeseries": f"/v1/simulations/{sim.id}/timeseries"},
+        "links": {
+            "self": f"/v1/simulations/{sim.id}",
+            "timeseries": f"/v1/simulations/{sim.id}/timeseries",
+            "plot": f"/v1/simulations/{sim.id}/plot",
+            "page": f"/simulations/{sim.id}",
+        },
+        "warnings": scenario_warnings(sim.scenario),
     }
 
 
@@ -183,17 +190,9 @@ def metric_bounds(params: dict[str, str]) -> list[tuple[str, str, float]]:
         if not m:
             continue
         if m["metric"].split(".", 1)[1] not in METRIC_KEYS:
-            raise InvalidScenario(
-                f"{m['metric']} is not a metric",
-                errors=[
-                    {
-                        "source": "query",
-                        "pointer": f"/{key}",
-                        "field": key,
-                        "detail": f"unknown metric; metric names end in one of {sorted(METRIC_KEYS)}",
-                        "code": "unknown_metric",
-                    }
-                ],
+            group = m["metric"].split(".", 1)[0]
+            raise unknown_choice(
+                m["metric"], [f"{group}.{k}" for k in sorted(METRIC_KEYS)], what="metric", pointer=f"/{key}"
             )
         try:
             value = float(raw)
@@ -232,21 +231,9 @@ def timeseries(
         derivation = derivation_of(solver_model(Scenario.model_validate(sim.scenario)))
     every = expand_channels(dict(zip(hist.channels, data, strict=True)), derivation)
     if channels:
-        unknown = [c for c in channels if c not in every]
-        if unknown:
-            raise InvalidScenario(
-                f"unknown channel(s): {', '.join(unknown)}",
-                errors=[
-                    {
-                        "source": "query",
-                        "pointer": "/channels",
-                        "field": "channels",
-                        "detail": f"unknown channel {c!r}",
-                        "code": "unknown_channel",
-                    }
-                    for c in unknown
-                ],
-            )
+        for c in channels:
+            if c not in every:
+                raise unknown_choice(c, list(every), what="channel", pointer="/channels")
         names = channels
     else:
         names = list(every)
@@ -272,18 +259,7 @@ def simulation_severity(
         ref = ((sim.metrics or {}).get("impact") or {}).get("reference_body")
         body = ref if ref in names else ("chassis" if "chassis" in names else names[-1])
     if body not in names:
-        raise InvalidScenario(
-            f"no body {body!r}",
-            errors=[
-                {
-                    "source": "query",
-                    "pointer": "/body",
-                    "field": "body",
-                    "detail": f"the model's bodies are {names}",
-                    "code": "unknown_body",
-                }
-            ],
-        )
+        raise unknown_choice(body, names, what="body", pointer="/body")
     t, data = timeseries(session=session, sim=sim, channels=[f"{body}.acceleration", f"{body}.velocity"])
     t, a, v0 = simulation_series(data, t, body)
     return severity_report(
