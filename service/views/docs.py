@@ -8,12 +8,24 @@ from pathlib import Path
 import fastapi_offline
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 DOCS_ASSETS = Path(fastapi_offline.__file__).parent / "static"
 OWN_ASSETS = Path(__file__).parent / "static"
 router = APIRouter(include_in_schema=False)
+# ReDoc's bundle draws the Redocly logo from a CDN; served with the service's own icon instead
+REDOC_LOGO = b"https://cdn.redoc.ly/redoc/logo-mini.svg"
+_redoc_js: bytes | None = None
+
+
+@router.get("/static/docs/redoc.standalone.js")
+async def redoc_js() -> Response:
+    """fastapi-offline's ReDoc bundle with its one off-machine URL (the logo) replaced by a local asset."""
+    global _redoc_js
+    if _redoc_js is None:
+        _redoc_js = (DOCS_ASSETS / "redoc.standalone.js").read_bytes().replace(REDOC_LOGO, b"/static/docs/favicon.png")
+    return Response(_redoc_js, media_type="text/javascript", headers={"Cache-Control": "public, max-age=3600"})
 
 
 def mount_static(app: FastAPI) -> None:
@@ -33,6 +45,7 @@ async def swagger_ui(request: Request) -> HTMLResponse:
         swagger_js_url=f"{root}/static/docs/swagger-ui-bundle.js",
         swagger_css_url=f"{root}/static/docs/swagger-ui.css",
         swagger_favicon_url=f"{root}/static/docs/favicon.png",
+        swagger_ui_parameters={"validatorUrl": None},  # the public validator is off the machine
     )
 
 

@@ -183,7 +183,7 @@ def study_plot(
     ylabel = charts.metric_label(ym, system)
     title = f"{row.name} ({kind})"
     if kind in ("scatter", "histogram"):
-        X, Y = _rows(session, row)
+        X, Y = rows_of(session, row)
         yv = Y[:, metrics.index(ym)]
         if kind == "histogram":
             return render(charts.histogram(yv, ylabel, title), fmt)
@@ -204,7 +204,7 @@ def study_plot(
     raise _not_applicable(kind, row.request.get("kind", "?"))
 
 
-def _rows(session: Session, row: Any) -> tuple[np.ndarray, np.ndarray]:
+def rows_of(session: Session, row: Any) -> tuple[np.ndarray, np.ndarray]:
     """Every successful row's parameters and metrics (at most 200,000 rows are drawn)."""
     xs, ys = [], []
     count = 0

@@ -157,3 +157,19 @@ def test_preset_mistakes_answer_422_and_store_nothing(client, body, pointer, clo
     if closest:
         assert err["closest"] == closest and closest in err["choices"]
     assert client.get("/v1/simulations").json()["simulations"] == []
+
+
+def test_report_pages_render_without_javascript_and_link_their_data(client):
+    a = client.post("/v1/simulations", params={"wait": "true"}, json={"name": "page run"}).json()
+    b = client.post("/v1/simulations", params={"wait": "true"}, json={"preset": "barrier-four-mass"}).json()
+    page = client.get(f"/simulations/{b['id']}", params={"units": "engineering"})
+    assert page.status_code == 200
+    urls = local_only(page.text)
+    assert sum("/plot?" in u for u in urls) == 4 and f"/v1/simulations/{b['id']}/timeseries?format=csv" in page.text
+    assert "dynamic_crush" in page.text and "Events (" in page.text and "<td>mm</td>" in page.text
+    assert "impact.speed" in page.text and "m/s" in page.text
+    both = client.get("/compare", params={"simulations": f"{a['id']},{b['id']}"})
+    assert both.status_code == 200 and "page run" in both.text and "barrier-four-mass" in both.text
+    local_only(both.text)
+    assert client.get("/simulations/nope").status_code == 404
+    assert client.get("/studies/nope").headers["content-type"].startswith("application/problem+json")
