@@ -25,7 +25,7 @@ from ..simulations.schemas import Scenario
 from ..studies import service as study_svc
 from . import service as plot_svc
 from .templating import render
-from .units import UnitSystem, convert, label, metric_unit, scale_metrics
+from .units import UnitSystem, convert, label, metric_rows, metric_unit
 
 router = APIRouter(include_in_schema=False)
 ID = Annotated[str, Path(max_length=64)]
@@ -51,23 +51,6 @@ def scenario_rows(doc: dict[str, Any]) -> list[tuple[str, Any, str]]:
         ]
     rows += [(p.path, value_of(doc, p), p.unit) for p in parameters(sc).values()]
     return rows
-
-
-def metric_rows(metrics: dict[str, Any] | None, system: UnitSystem) -> list[tuple[str, str, Any, str]]:
-    """(group, metric, value, unit) of a run's metrics in ``system``, events left out."""
-    scaled = scale_metrics(metrics, system) or {}
-    units = scaled.pop("units", {})
-    out: list[tuple[str, str, Any, str]] = []
-
-    def walk(group: str, values: dict[str, Any], u: dict[str, Any]) -> None:
-        for k, v in values.items():
-            if isinstance(v, dict):
-                walk(f"{group}.{k}" if group else k, v, u.get(k, {}))
-            elif not isinstance(v, list):
-                out.append((group, k, v, u.get(k, "") if isinstance(u, dict) else ""))
-
-    walk("", {k: v for k, v in scaled.items() if k != "events"}, units)
-    return out
 
 
 @router.get("/")

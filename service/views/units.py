@@ -116,3 +116,20 @@ def _scale(values: Any, system: UnitSystem, inherited: str) -> tuple[Any, Any]:
 def label(name: str, unit: str) -> str:
     """An axis or CSV header label: ``name [unit]`` (no brackets for a dimensionless quantity)."""
     return f"{name} [{unit}]" if unit else name
+
+
+def metric_rows(metrics: dict[str, Any] | None, system: UnitSystem) -> list[tuple[str, str, Any, str]]:
+    """(group, metric, value, unit) of a run's metrics in ``system``, events left out."""
+    scaled = scale_metrics(metrics, system) or {}
+    units = scaled.pop("units", {})
+    out: list[tuple[str, str, Any, str]] = []
+
+    def walk(group: str, values: dict[str, Any], u: dict[str, Any]) -> None:
+        for k, v in values.items():
+            if isinstance(v, dict):
+                walk(f"{group}.{k}" if group else k, v, u.get(k, {}))
+            elif not isinstance(v, list):
+                out.append((group, k, v, u.get(k, "") if isinstance(u, dict) else ""))
+
+    walk("", {k: v for k, v in scaled.items() if k != "events"}, units)
+    return out
