@@ -5,6 +5,7 @@ and runs overlaid; rendered to PNG or SVG (text kept as text, so axis labels can
 from __future__ import annotations
 
 import io
+import threading
 from collections.abc import Sequence
 from typing import Literal
 
@@ -41,6 +42,41 @@ def new_figure(rows: int = 1, cols: int = 1, *, width: float = 8.0, height: floa
     return fig, [ax for row in axes for ax in row]
 
 
+_REUSED = threading.local()
+
+
+def panels(rows: int) -> tuple[Figure, list[Axes]]:
+    """A figure of ``rows`` stacked time-history panels, kept per thread and emptied for reuse.
+
+    Creating a figure's axes, ticks and layout costs about twice its drawing; the panels' artists are removed,
+    their labels and colour cycle reset, so a reused figure draws exactly what a new one would.
+    """
+    cache: dict[int, tuple[Figure, list[Axes]]] = _REUSED.__dict__.setdefault("panels", {})
+    if rows not in cache:
+        height = 3.0 * rows
+        fig = Figure(figsize=(8.0, height), dpi=90)
+        fig.subplots_adjust(left=0.11, right=0.97, bottom=0.5 / height, top=1 - 0.35 / height, hspace=0.35)
+        cache[rows] = (fig, [row[0] for row in fig.subplots(rows, 1, squeeze=False)])
+    fig, axes = cache[rows]
+    for ax in axes:
+        for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts]:
+            artist.remove()
+        if ax.legend_ is not None:
+            ax.legend_.remove()
+        ax.set_title("")
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+        ax.set_prop_cycle(None)
+    return fig, axes
+
+
+def _rescale(axes: Sequence[Axes]) -> None:
+    """Axis limits from the artists now on each panel (a reused panel keeps no old data limits)."""
+    for ax in axes:
+        ax.relim()
+        ax.autoscale_view()
+
+
 def time_axis(t: np.ndarray, system: UnitSystem) -> tuple[np.ndarray, str]:
     """Time values and their axis label in ``system``."""
     shown, unit = scale_array(t, "s", system)
@@ -49,7 +85,7 @@ def time_axis(t: np.ndarray, system: UnitSystem) -> tuple[np.ndarray, str]:
 
 def kinematics(t: np.ndarray, data: Series, bodies: Sequence[str], system: UnitSystem, title: str) -> Figure:
     """Displacement, velocity and acceleration of ``bodies`` against time, one panel each (the paper's Figs 7-9)."""
-    fig, axes = new_figure(3)
+    fig, axes = panels(3)
     tt, tlabel = time_axis(t, system)
     for ax, q in zip(axes, QUANTITIES, strict=True):
         unit = ""
@@ -60,6 +96,7 @@ def kinematics(t: np.ndarray, data: Series, bodies: Sequence[str], system: UnitS
         ax.grid(True, alpha=0.3)
         if len(bodies) > 1:
             ax.legend(fontsize=8, loc="best")
+    _rescale(axes)
     axes[-1].set_xlabel(tlabel)
     axes[0].set_title(title)
     return fig
@@ -70,7 +107,7 @@ def channels(t: np.ndarray, data: Series, names: Sequence[str], system: UnitSyst
     groups: dict[str, list[str]] = {}
     for n in names:
         groups.setdefault(channel_unit(n), []).append(n)
-    fig, axes = new_figure(len(groups))
+    fig, axes = panels(len(groups))
     tt, tlabel = time_axis(t, system)
     for ax, (unit, members) in zip(axes, groups.items(), strict=True):
         shown, factor = convert(unit, system)
@@ -79,6 +116,7 @@ def channels(t: np.ndarray, data: Series, names: Sequence[str], system: UnitSyst
         ax.set_ylabel(label(", ".join(m.rsplit(".", 1)[-1] for m in members[:3]), shown))
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8, loc="best")
+    _rescale(axes)
     axes[-1].set_xlabel(tlabel)
     axes[0].set_title(title)
     return fig

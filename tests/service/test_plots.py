@@ -162,3 +162,17 @@ def test_study_charts(client):
     assert "optimize" in body["detail"]
     body = assert_problem(client.get(f"/v1/studies/{sid}/plot", params={"y": "chassis.max_displacment"}), 422, "/y")
     assert body["errors"][0]["closest"] == "chassis.max_displacement"
+
+
+def test_a_reused_figure_draws_what_a_new_one_would():
+    from service.views import plots
+    from solver import barrier_four_mass, paper_model, simulate
+
+    a, b = simulate(paper_model()), simulate(barrier_four_mass(), 0.1, 1e-4)
+    first = plots.render(plots.kinematics(a.t, a.channels, ["chassis"], "si", "a"), "png")
+    plots.render(plots.kinematics(b.t, b.channels, list(b.body_names), "engineering", "b"), "png")
+    again = plots.render(plots.kinematics(a.t, a.channels, ["chassis"], "si", "a"), "png")
+    assert again == first
+    plots._REUSED.__dict__.clear()
+    fresh = plots.render(plots.kinematics(a.t, a.channels, ["chassis"], "si", "a"), "png")
+    assert fresh == first
