@@ -16,11 +16,17 @@ from ..kit.csv_export import to_csv
 from ..kit.deps import SessionDep, SettingsDep
 from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario, UnsupportedMedia
+from ..views.units import UnitSystem, label, scale_array, scale_severity
 from . import parsing
 from . import repository as repo
 from . import service as pl
 from .schemas import PulseData, PulseList, PulseResource, PulseUpload, SeverityReport
 from .severity import pulse_severity
+
+UnitsQuery = Annotated[
+    UnitSystem,
+    Query(description="si (m/s^2, m/s, m, s; the default) or engineering (g, km/h, mm, ms) for metrics and CSV"),
+]
 
 router = APIRouter(prefix="/v1/pulses", tags=["pulses"])
 PulseID = Annotated[str, Path(description="Pulse id (UUID)", max_length=64)]
@@ -168,6 +174,7 @@ def get_pulse_data(
     session: SessionDep,
     channels: Annotated[str | None, Query(description="Comma-separated channel names (default all)")] = None,
     format: Annotated[Literal["json", "csv"], Query(description="CSV needs exactly one channel")] = "json",
+    units: UnitsQuery = "si",
 ) -> Response:
     """Stored samples (acceleration in m/s^2)."""
     p = pl.get(session=session, pulse_id=pulse_id)
@@ -178,8 +185,11 @@ def get_pulse_data(
             raise parsing.invalid(
                 "CSV holds one channel: name it with ?channels=", "/channels", "channels", "one_channel", "query"
             )
-        ((label, (t, a)),) = series.items()
-        return PlainTextResponse(to_csv(t, {label: a}), media_type="text/csv")
+        ((name, (t, a)),) = series.items()
+        t, tu = scale_array(t, "s", units)
+        a, au = scale_array(a, "m/s^2", units)
+        header = [label("time", tu), label(name, au)]
+        return PlainTextResponse(to_csv(t, {name: a}, header), media_type="text/csv")
     return FastJSON(
         {"time": {k: t for k, (t, _) in series.items()}, "acceleration": {k: a for k, (_, a) in series.items()}}
     )
@@ -207,6 +217,7 @@ def pulse_metrics(
     asi_cfc: Annotated[Cfc, Query(description="CFC before the ASI's EN 1317 13 Hz low-pass")] = "180",
     constants: Annotated[Literal["j211", "iso6487"], Query(description="Corner-frequency constant")] = "j211",
     bias: Annotated[bool, Query(description="Subtract the mean of the pre-impact samples (t < 0)")] = True,
+    units: UnitsQuery = "si",
 ) -> SeverityReport:
     """Crash-severity metrics of a stored pulse; each metric records the filter class it used."""
     p = pl.get(session=session, pulse_id=pulse_id)
@@ -225,4 +236,4 @@ def pulse_metrics(
             "asi_cfc": asi_cfc,
         },
     )
-    return SeverityReport.model_validate(report)
+    return SeverityReport.model_validate(scale_severity(report, units))

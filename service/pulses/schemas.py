@@ -135,5 +135,6 @@ class SeverityReport(BaseModel):
         description="Per channel (or 'mean'): peak_deceleration [m/s^2], delta_v [m/s], time_of_zero_velocity "
         "[s], dynamic_crush [m], rebound_velocity [m/s], coefficient_of_restitution [-], "
         "equivalent_square_wave [m/s^2], olc [m/s^2], clip3ms_continuous/cumulative [m/s^2], "
-        "hic15/hic36 [-], asi [-]"
+        "hic15/hic36 [-], asi [-] (engineering units: g, km/h, mm, ms)"
     )
+    units: dict[str, str] = Field(default_factory=dict, description="The unit of times, when not SI (ms)")

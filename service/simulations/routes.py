@@ -21,7 +21,7 @@ from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario
 from ..kit.settings import Settings
 from ..pulses.schemas import SeverityReport
 from ..views.decimate import minmax_indices, window
-from ..views.units import UnitSystem, channel_unit, label, scale_array, scale_metrics
+from ..views.units import UnitSystem, channel_unit, label, scale_array, scale_metrics, scale_severity
 from . import repository as repo
 from . import service as svc
 from .build import Run
@@ -243,22 +243,26 @@ def get_severity(
     hic_cfc: Annotated[Cfc, Query(description="CFC of HIC15/HIC36")] = "none",
     asi_cfc: Annotated[Cfc, Query(description="CFC before the ASI's EN 1317 13 Hz low-pass")] = "none",
     constants: Annotated[Literal["j211", "iso6487"], Query(description="Corner-frequency constant")] = "j211",
+    units: UnitsQuery = None,
 ) -> SeverityReport:
     """Crash-severity metrics of a simulated body, as for a measured pulse (forward axis, t = 0 at the start)."""
     sim = svc.get_simulation(session=session, sim_id=sim_id)
     return SeverityReport.model_validate(
-        svc.simulation_severity(
-            session=session,
-            sim=sim,
-            body=body,
-            constants=constants,
-            cfcs={
-                "cfc": cfc,
-                "integration_cfc": integration_cfc,
-                "clip_cfc": clip_cfc,
-                "hic_cfc": hic_cfc,
-                "asi_cfc": asi_cfc,
-            },
+        scale_severity(
+            svc.simulation_severity(
+                session=session,
+                sim=sim,
+                body=body,
+                constants=constants,
+                cfcs={
+                    "cfc": cfc,
+                    "integration_cfc": integration_cfc,
+                    "clip_cfc": clip_cfc,
+                    "hic_cfc": hic_cfc,
+                    "asi_cfc": asi_cfc,
+                },
+            ),
+            units or "si",
         )
     )
 

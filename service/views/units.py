@@ -133,3 +133,28 @@ def metric_rows(metrics: dict[str, Any] | None, system: UnitSystem) -> list[tupl
 
     walk("", {k: v for k, v in scaled.items() if k != "events"}, units)
     return out
+
+
+TIME_EXTRAS = frozenset({"t_start", "t_end", "t1", "t2", "window", "window_end"})  # times [s] of a metric's extra
+
+
+def scale_severity(report: dict[str, Any], system: UnitSystem) -> dict[str, Any]:
+    """A severity report with every metric's value, time and unit in ``system``."""
+    if system == "si":
+        return report
+    _, tf = convert("s", system)
+    channels = {}
+    for name, metrics in report["channels"].items():
+        out = {}
+        for key, m in metrics.items():
+            unit, factor = convert(m["unit"], system)
+            value, time = m["value"], m["time"]
+            extra = {k: v * tf if k in TIME_EXTRAS and v is not None else v for k, v in m["extra"].items()}
+            out[key] = m | {
+                "value": value * factor if value is not None else None,
+                "time": time * tf if time is not None else None,
+                "unit": unit,
+                "extra": extra,
+            }
+        channels[name] = out
+    return report | {"channels": channels, "units": {"time": convert("s", system)[0]}}

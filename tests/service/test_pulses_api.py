@@ -69,7 +69,7 @@ def test_json_upload_roundtrip_and_delete(client):
     np.testing.assert_array_equal(data["time"]["acceleration"], t)
     assert_close_to_scale(data["acceleration"]["acceleration"], a * G0, rel=SAME, what="stored in m/s^2")
     csv = client.get(f"/v1/pulses/{body['id']}/data", params={"format": "csv"})
-    assert csv.text.splitlines()[0] == "time,acceleration" and len(csv.text.splitlines()) == t.size + 1
+    assert csv.text.splitlines()[0] == "time [s],acceleration [m/s^2]" and len(csv.text.splitlines()) == t.size + 1
     assert client.get(f"/v1/pulses/{body['id']}").json()["id"] == body["id"]
     assert client.delete(f"/v1/pulses/{body['id']}").status_code == 204
     assert_problem(client.get(f"/v1/pulses/{body['id']}"), 404)

@@ -173,3 +173,23 @@ def test_report_pages_render_without_javascript_and_link_their_data(client):
     local_only(both.text)
     assert client.get("/simulations/nope").status_code == 404
     assert client.get("/studies/nope").headers["content-type"].startswith("application/problem+json")
+
+
+def test_severity_reports_in_engineering_units(client):
+    from .test_pulses_api import DATA, upload_ev5
+
+    pid = upload_ev5(client, DATA).json()["id"]
+    si = client.get(f"/v1/pulses/{pid}/metrics").json()["channels"]["093"]
+    eng = client.get(f"/v1/pulses/{pid}/metrics", params={"units": "engineering"}).json()
+    m = eng["channels"]["093"]
+    assert (
+        m["peak_deceleration"]["unit"] == "g" and m["dynamic_crush"]["unit"] == "mm" and m["delta_v"]["unit"] == "km/h"
+    )
+    assert close(m["peak_deceleration"]["value"], si["peak_deceleration"]["value"] / STANDARD_GRAVITY)
+    assert close(m["dynamic_crush"]["time"], si["dynamic_crush"]["time"] * 1e3)
+    assert close(m["hic15"]["extra"]["window"], 15.0) and m["hic15"]["value"] == si["hic15"]["value"]
+    csv = client.get(f"/v1/pulses/{pid}/data", params={"format": "csv", "channels": "093", "units": "engineering"})
+    assert csv.text.splitlines()[0] == "time [ms],093 [g]"
+    sim = client.post("/v1/simulations", params={"wait": "true"}, json={"preset": "barrier-four-mass"}).json()
+    sev = client.get(f"/v1/simulations/{sim['id']}/severity", params={"units": "engineering"}).json()
+    assert sev["channels"]["chassis"]["dynamic_crush"]["unit"] == "mm" and sev["units"] == {"time": "ms"}
