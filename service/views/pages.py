@@ -15,6 +15,7 @@ from markupsafe import Markup
 from ..calibrations import service as cal_svc
 from ..kit.deps import SessionDep
 from ..kit.jobs import JobState
+from ..kit.problems import InvalidScenario
 from ..presets.catalog import PRESETS
 from ..pulses import service as pulse_svc
 from ..pulses.severity import pulse_severity
@@ -118,6 +119,11 @@ def compare_page(
 ) -> HTMLResponse:
     """Runs side by side: their key metrics, the overlaid plot and an interactive overlay."""
     ids = plot_svc.split(simulations) or []
+    if not ids:
+        raise InvalidScenario(
+            "name the runs to compare: ?simulations=a,b",
+            errors=[{"source": "query", "pointer": "/simulations", "field": "simulations", "detail": "no ids"}],
+        )
     runs = [sim_svc.to_resource(sim_svc.read_simulation(session=session, sim_id=i)) for i in ids[:10]]
     rows = {r["id"]: dict(((g, k), (v, u)) for g, k, v, u in metric_rows(r["metrics"], units)) for r in runs}
     keys = [(g, k) for g, k, _, _ in metric_rows(runs[0]["metrics"], units)] if runs else []

@@ -61,6 +61,19 @@ def histories(
     """Every channel of a succeeded run within [start, end] [s]."""
     t, every = sim_svc.timeseries(session=session, sim=sim, channels=None)
     w = window(t, start, end)
+    if w.stop - w.start < 2:
+        raise InvalidScenario(
+            f"fewer than two samples between start and end; the run spans 0 to {t[-1]:g} s",
+            errors=[
+                {
+                    "source": "query",
+                    "pointer": "/start",
+                    "field": "start",
+                    "detail": f"start and end [s] must enclose at least two samples of 0 to {t[-1]:g} s",
+                    "code": "empty_window",
+                }
+            ],
+        )
     return t[w], {k: v[w] for k, v in every.items()}
 
 

@@ -83,6 +83,9 @@ def test_unknown_names_in_plots_list_the_choices_and_the_closest(client):
     )
     assert body["errors"][0]["closest"] == "chassis.acceleration"
     assert_problem(client.get(f"/v1/simulations/{sid}/plot", params={"view": "side"}), 422)
+    empty = {"view": "energy", "start": 3.0, "end": 4.0}
+    assert_problem(client.get(f"/v1/simulations/{sid}/plot", params=empty), 422, "/start")
+    assert_problem(client.get("/compare", params={"simulations": ","}), 422, "/simulations")
     assert_problem(client.get("/v1/simulations/nope/plot"), 404)
 
 
