@@ -179,3 +179,19 @@ def test_a_reused_figure_draws_what_a_new_one_would():
     plots._REUSED.__dict__.clear()
     fresh = plots.render(plots.kinematics(a.t, a.channels, ["chassis"], "si", "a"), "png")
     assert fresh == first
+
+
+def test_an_optimisation_draws_its_convergence(client):
+    body = {
+        "kind": "optimize",
+        "preset": "paper-2026",
+        "seed": 3,
+        "max_iterations": 5,
+        "parameters": [{"path": "impact.peak_force", "lower": 10000, "upper": 100000}],
+        "objective": {"metric": "chassis.max_acceleration", "absolute": True},
+    }
+    done = wait_study(client, client.post("/v1/studies", json=body).json()["id"])
+    assert done["state"] == "succeeded", done
+    texts = svg_texts(client.get(f"/v1/studies/{done['id']}/plot", params={"kind": "convergence", "format": "svg"}))
+    assert "evaluations [count]" in texts
+    assert_problem(client.get(f"/v1/studies/{done['id']}/plot", params={"kind": "tornado"}), 422, "/kind")
