@@ -249,7 +249,7 @@ def test_bad_scenarios_get_422_naming_the_field(client, body, pointer):
 
 def test_malformed_json_and_oversized_bodies(client):
     resp = client.post("/v1/simulations", content=b"{not json", headers={"content-type": "application/json"})
-    assert_problem(resp, 422)
+    assert assert_problem(resp, 400)["column"] == 2
     huge = {"impact": {"pulse": "tabulated", "samples": [[i * 1e-6, 1.0] for i in range(150_000)]}}
     assert_problem(post(client, huge), 413)
     many = {"impact": {"pulse": "tabulated", "samples": [[i * 1e-6, 1.0] for i in range(100_001)]}}
