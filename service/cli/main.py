@@ -205,14 +205,14 @@ def pulse_metrics(
             report = c.pulse_metrics(header, list(channels), mean=mean)
     except (ApiError, OSError) as exc:
         raise _fail(exc) from None
-    table = Table("channel", "metric", "value", "unit", "CFC", "time")
+    table = Table("channel", "metric", "value", "unit", "CFC", "times")
+    tu, tf = convert("s", units)  # type: ignore[arg-type]
     for ch, ms in report["channels"].items():
         for name, m in ms.items():
             unit, factor = convert("" if m["unit"] == "1" else m["unit"], units)  # type: ignore[arg-type]
-            tu, tf = convert("s", units)  # type: ignore[arg-type]
-            value = f"{m['value'] * factor:.6g}" if m["value"] is not None else "-"
-            time = f"{m['time'] * tf:.6g} {tu}" if m["time"] is not None else ""
-            table.add_row(ch, name, value, unit, str(m["cfc"] or "none"), time)
+            value = f"{m['value'] * factor:.6g}" if m["value"] is not None else f"- ({m.get('reason') or 'undefined'})"
+            times = ", ".join(f"{k} {v * tf:.6g} {tu}" for k, v in (m.get("times") or {}).items() if v is not None)
+            table.add_row(ch, name, value, unit, str(m["cfc"] or "none"), times)
     console.print(table)
 
 

@@ -44,17 +44,19 @@ def pulse(
 def _marks(ax: Any, metrics: dict[str, Any], tf: float, af: float) -> None:
     """Peak deceleration, 3 ms clip, HIC15 window and OLC phases of one channel's severity report."""
     peak = metrics.get("peak_deceleration") or {}
-    if peak.get("value") is not None and peak.get("time") is not None:
-        ax.plot([peak["time"] * tf], [-peak["value"] * af], "rv", ms=8, label="peak deceleration")
-    clip = (metrics.get("clip3ms_continuous") or {}).get("extra") or {}
-    if clip.get("t_start") is not None:
-        ax.axvspan(clip["t_start"] * tf, clip["t_end"] * tf, color="tab:orange", alpha=0.25, label="3 ms clip")
-    hic = (metrics.get("hic15") or {}).get("extra") or {}
-    if hic.get("t1") is not None:
-        ax.axvspan(hic["t1"] * tf, hic["t2"] * tf, color="tab:purple", alpha=0.12, label="HIC15 window")
-    olc = (metrics.get("olc") or {}).get("extra") or {}
-    if olc.get("t1") is not None:
-        for key, style in (("t1", ":"), ("t2", "--")):
+    t_peak = (peak.get("times") or {}).get("t_peak")
+    if peak.get("value") is not None and t_peak is not None:
+        ax.plot([t_peak * tf], [-peak["value"] * af], "rv", ms=8, label="peak deceleration")
+    for key, colour, alpha, name in (
+        ("clip3ms_continuous", "tab:orange", 0.25, "3 ms clip"),
+        ("hic15", "tab:purple", 0.12, "HIC15 window"),
+    ):
+        times = (metrics.get(key) or {}).get("times") or {}
+        if times.get("t_start") is not None and times.get("t_end") is not None:
+            ax.axvspan(times["t_start"] * tf, times["t_end"] * tf, color=colour, alpha=alpha, label=name)
+    olc = (metrics.get("olc") or {}).get("times") or {}
+    for key, style in (("t1", ":"), ("t2", "--")):
+        if olc.get(key) is not None:
             ax.axvline(olc[key] * tf, color="k", ls=style, lw=1.0, label=f"OLC {key}")
 
 

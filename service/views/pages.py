@@ -18,6 +18,7 @@ from ..kit.jobs import JobState
 from ..kit.problems import InvalidScenario
 from ..presets.catalog import PRESETS
 from ..pulses import service as pulse_svc
+from ..pulses.schemas import SeverityOptions
 from ..pulses.severity import pulse_severity
 from ..simulations import repository as sim_repo
 from ..simulations import service as sim_svc
@@ -26,7 +27,7 @@ from ..simulations.schemas import Scenario
 from ..studies import service as study_svc
 from . import service as plot_svc
 from .templating import render
-from .units import UnitSystem, convert, label, metric_rows, metric_unit
+from .units import UnitSystem, convert, label, metric_rows, metric_unit, scale_severity
 
 router = APIRouter(include_in_schema=False)
 ID = Annotated[str, Path(max_length=64)]
@@ -155,22 +156,13 @@ def pulse_page(pulse_id: ID, session: SessionDep, units: UnitsQ = "si") -> HTMLR
     """A measured pulse: its test data, channels, severity metrics with their filter classes, plots."""
     p = pulse_svc.get(session=session, pulse_id=pulse_id)
     res = pulse_svc.to_resource(p)
-    report = pulse_severity(
-        p,
-        channels=None,
-        mean=False,
-        constants="j211",
-        bias=True,
-        cfcs={"cfc": "60", "integration_cfc": "180", "clip_cfc": "180", "hic_cfc": "1000", "asi_cfc": "180"},
-    )
+    report = scale_severity(pulse_severity(p, channels=None, mean=False, options=SeverityOptions(), bias=True), units)
+    t_shown = convert("s", units)[0]
     rows = []
     for ch, metrics in report["channels"].items():
         for name, m in metrics.items():
-            shown, factor = convert(m["unit"] if m["unit"] != "1" else "", units)
-            value = m["value"] * factor if isinstance(m["value"], int | float) else m["value"]
-            t_shown, tf = convert("s", units)
-            time = m["time"] * tf if isinstance(m["time"], int | float) else None
-            rows.append((ch, name, value, shown, m["cfc"], time, t_shown))
+            times = ", ".join(f"{k} {v:.5g} {t_shown}" for k, v in (m.get("times") or {}).items())
+            rows.append((ch, name, m["value"], "" if m["unit"] == "1" else m["unit"], m["cfc"], times, m.get("reason")))
     spec = {
         "kind": "pulse",
         "src": f"/v1/pulses/{pulse_id}/data",

@@ -17,6 +17,7 @@ from ..calibrations.schemas import CalibrationRequest
 from ..kit.jobs import JobState
 from ..kit.problems import InvalidScenario, NotReady, unknown_choice
 from ..pulses import service as pulse_svc
+from ..pulses.schemas import SeverityOptions
 from ..pulses.severity import pulse_severity
 from ..simulations import service as sim_svc
 from ..simulations.models import Simulation
@@ -139,14 +140,8 @@ def pulse_plot(
     """Raw and CFC-filtered channels of a stored pulse with its severity marks (peak, clip, HIC, OLC)."""
     p = pulse_svc.get(session=session, pulse_id=pulse_id)
     chans = pulse_svc.select_channels(p, channels)
-    report = pulse_severity(
-        p,
-        channels=[c.name for c in chans[:1]],
-        mean=False,
-        constants="j211",
-        bias=True,
-        cfcs={"cfc": cfc, "integration_cfc": "180", "clip_cfc": "180", "hic_cfc": "1000", "asi_cfc": "180"},
-    )
+    options = SeverityOptions(cfc=cfc)
+    report = pulse_severity(p, channels=[c.name for c in chans[:1]], mean=False, options=options, bias=True)
     raw, filt = {}, {}
     t = pulse_svc.samples(chans[0])[0]
     for c in chans:

@@ -135,11 +135,11 @@ def metric_rows(metrics: dict[str, Any] | None, system: UnitSystem) -> list[tupl
     return out
 
 
-TIME_EXTRAS = frozenset({"t_start", "t_end", "t1", "t2", "window", "window_end"})  # times [s] of a metric's extra
+TIME_EXTRAS = frozenset({"window", "window_end"})  # durations [s] among a metric's extra details
 
 
 def scale_severity(report: dict[str, Any], system: UnitSystem) -> dict[str, Any]:
-    """A severity report with every metric's value, time and unit in ``system``."""
+    """A severity report with every metric's value, named times and unit in ``system``."""
     if system == "si":
         return report
     _, tf = convert("s", system)
@@ -148,13 +148,10 @@ def scale_severity(report: dict[str, Any], system: UnitSystem) -> dict[str, Any]
         out = {}
         for key, m in metrics.items():
             unit, factor = convert(m["unit"], system)
-            value, time = m["value"], m["time"]
-            extra = {k: v * tf if k in TIME_EXTRAS and v is not None else v for k, v in m["extra"].items()}
-            out[key] = m | {
-                "value": value * factor if value is not None else None,
-                "time": time * tf if time is not None else None,
-                "unit": unit,
-                "extra": extra,
-            }
+            value = m["value"]
+            times = {k: v * tf for k, v in (m.get("times") or {}).items() if v is not None}
+            extra = {k: v * tf if k in TIME_EXTRAS and v is not None else v for k, v in (m.get("extra") or {}).items()}
+            out[key] = m | {"value": value * factor if value is not None else None, "unit": unit}
+            out[key] |= {"times": times, "extra": extra}
         channels[name] = out
     return report | {"channels": channels, "units": {"time": convert("s", system)[0]}}

@@ -186,7 +186,7 @@ def test_severity_reports_in_engineering_units(client):
         m["peak_deceleration"]["unit"] == "g" and m["dynamic_crush"]["unit"] == "mm" and m["delta_v"]["unit"] == "km/h"
     )
     assert close(m["peak_deceleration"]["value"], si["peak_deceleration"]["value"] / STANDARD_GRAVITY)
-    assert close(m["dynamic_crush"]["time"], si["dynamic_crush"]["time"] * 1e3)
+    assert close(m["dynamic_crush"]["times"]["t_peak"], si["dynamic_crush"]["times"]["t_peak"] * 1e3)
     assert close(m["hic15"]["extra"]["window"], 15.0) and m["hic15"]["value"] == si["hic15"]["value"]
     csv = client.get(f"/v1/pulses/{pid}/data", params={"format": "csv", "channels": "093", "units": "engineering"})
     assert csv.text.splitlines()[0] == "time [ms],093 [g]"
