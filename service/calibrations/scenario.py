@@ -67,7 +67,13 @@ def fitted_parameters(req: CalibrationRequest, scenario: Scenario) -> list[Param
         try:
             q = lookup(scenario, p.path, table)
         except UnknownParameter as exc:
-            raise err(f"/parameters/{i}/path", str(exc), "unknown_path", closest=exc.closest) from None
+            raise err(
+                f"/parameters/{i}/path",
+                str(exc),
+                "unknown_path",
+                closest=exc.closest[0] if exc.closest else None,
+                choices=exc.choices,
+            ) from None
         for label in ("lower", "upper", "initial"):
             v = getattr(p, label)
             if v is not None and not q.bounds.contains(v):

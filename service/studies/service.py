@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import difflib
 import uuid
 from dataclasses import dataclass
 from typing import Any
@@ -124,7 +125,13 @@ def _check_parameters(req: StudyRequest, sc: Scenario, settings: Settings) -> li
         try:
             params.append(lookup(sc, p.path, table))
         except UnknownParameter as exc:
-            raise err(f"/parameters/{i}/path", str(exc), "unknown_path", closest=exc.closest) from None
+            raise err(
+                f"/parameters/{i}/path",
+                str(exc),
+                "unknown_path",
+                closest=exc.closest[0] if exc.closest else None,
+                choices=exc.choices,
+            ) from None
     extremes = _extremes(req)
     for i, (field, vals) in enumerate(extremes):
         for v in vals:
@@ -179,22 +186,40 @@ def _check_metrics(req: StudyRequest, model: Model) -> None:
     named += [(f"/targets/{i}/metric", t.metric) for i, t in enumerate(req.targets)]
     if req.rank_by is not None:
         named.append(("/rank_by", req.rank_by))
+    every = [f"{g}.{k}" for g, keys in groups.items() for k in sorted(keys)]
     for pointer, m in named:
         group, key = m.split(".", 1)
+        close = difflib.get_close_matches(m, every, n=1, cutoff=0.5)
+        hint = {"closest": close[0] if close else None, "choices": every}
         if group not in groups:
             raise err(
                 pointer,
-                f"{m} is not a metric: no body or element {group!r} (groups: {sorted(groups)})",
+                f"{m} is not a metric: no body or element {group!r} (groups: {sorted(groups)})"
+                + (f"; did you mean {close[0]!r}?" if close else ""),
                 "unknown_metric",
+                **hint,
             )
         if key not in groups[group]:
-            raise err(pointer, f"{m} is not a metric; {group} has {sorted(groups[group])}", "unknown_metric")
+            raise err(
+                pointer,
+                f"{m} is not a metric; {group} has {sorted(groups[group])}"
+                + (f"; did you mean {close[0]!r}?" if close else ""),
+                "unknown_metric",
+                **hint,
+            )
 
 
 def check(*, settings: Settings, req: StudyRequest) -> tuple[Plan, int]:
     """422s naming the field for what the schema cannot see; returns the plan and the number of rows."""
     if req.preset is not None and req.preset not in PRESETS:
-        raise err("/preset", f"unknown preset; one of {sorted(PRESETS)}", "unknown_preset")
+        close = difflib.get_close_matches(req.preset, sorted(PRESETS), n=1, cutoff=0.4)
+        raise err(
+            "/preset",
+            f"unknown preset; one of {sorted(PRESETS)}" + (f"; did you mean {close[0]!r}?" if close else ""),
+            "unknown_preset",
+            closest=close[0] if close else None,
+            choices=sorted(PRESETS),
+        )
     sc = base_scenario(req)
     try:
         check_limits(sc, settings)

@@ -100,3 +100,27 @@ def test_implausible_scenarios_run_with_warnings(client):
     assert client.get(f"/v1/simulations/{sim['id']}").json()["warnings"] == sim["warnings"]
     plain = client.post("/v1/simulations", params={"wait": "true"}, json={}).json()
     assert plain["warnings"] == []
+
+
+@pytest.mark.parametrize(
+    ("body", "pointer", "closest"),
+    [
+        ({"preset": "paper-2062"}, "/preset", "paper-2026"),
+        ({"metrics": ["chassis.max_displacment"]}, "/metrics/0", "chassis.max_displacement"),
+        ({"metrics": ["chasis.max_displacement"]}, "/metrics/0", "chassis.max_displacement"),
+        (
+            {"parameters": [{"path": "impact.peak_forc", "values": [1e4, 2e4]}]},
+            "/parameters/0/path",
+            "impact.peak_force",
+        ),
+    ],
+)
+def test_unknown_names_in_a_study_list_the_choices_and_the_closest(client, body, pointer, closest):
+    study = {
+        "kind": "grid",
+        "preset": "paper-2026",
+        "parameters": [{"path": "impact.peak_force", "values": [1e4, 2e4]}],
+    } | body
+    err = assert_problem(client.post("/v1/studies", json=study), 422, pointer)["errors"][0]
+    assert err["closest"] == closest and closest in err["choices"]
+    assert client.get("/v1/studies").json()["studies"] == []
