@@ -132,12 +132,18 @@ def simulate_row(
 @router.get(
     "/{study_id}/rows.csv",
     response_class=StreamingResponse,
-    responses={200: {"content": {"text/csv": {}}, "description": "index, ok, parameters, metrics"}, **PROBLEMS},
+    responses={
+        200: {
+            "content": {"text/csv": {}},
+            "description": "index, ok, parameters, metrics; headers with units ('impact.peak_force [N]')",
+        },
+        **PROBLEMS,
+    },
 )
 def study_csv(study_id: StudyID, session: SessionDep, request: Request) -> StreamingResponse:
     """The whole row table as CSV, streamed chunk by chunk."""
     row = stu.get(session=session, study_id=study_id)
-    body = csv_stream(request.app.state.sessions, row.id)
+    body = csv_stream(request.app.state.sessions, row.id, stu.column_units(row))
     return StreamingResponse(
         body, media_type="text/csv", headers={"Content-Disposition": f'attachment; filename="study-{row.id}.csv"'}
     )

@@ -24,6 +24,7 @@ from ..simulations.metrics import ELEMENT_KEYS, ENERGY_KEYS, IMPACT_KEYS
 from ..simulations.parameters import Parameter, UnknownParameter, lookup, parameters, set_values
 from ..simulations.schemas import Scenario
 from ..simulations.service import check_limits
+from ..views.units import metric_unit
 from . import repository as repo
 from .design import design_size
 from .evaluation import batch_plan
@@ -346,3 +347,14 @@ def row_scenario(*, session: Session, row: Study, index: int) -> Scenario:
         return Scenario.model_validate(doc)
     except ValidationError as exc:
         raise err("/index", f"row {index} is not a valid scenario: {exc.errors()[0]['msg']}", "invalid_row") from None
+
+
+def column_units(row: Study) -> dict[str, str]:
+    """The SI unit of each parameter and metric column of a study."""
+    req = StudyRequest.model_validate(row.request)
+    plan = plan_of(req)
+    out = {p.path: q.unit for p, q in zip(req.parameters, plan.params, strict=True)}
+    for m in (row.columns or {}).get("metrics", []):
+        group, key = m.split(".", 1)
+        out[m] = metric_unit(key) or metric_unit(group)
+    return out

@@ -74,11 +74,13 @@ def row_dict(
     }
 
 
-def csv_lines(*, session: Session, row: Study) -> Iterator[str]:
-    """The whole table as CSV, chunk by chunk; failed rows have empty metrics."""
+def csv_lines(*, session: Session, row: Study, units: dict[str, str] | None = None) -> Iterator[str]:
+    """The whole table as CSV, chunk by chunk; failed rows have empty metrics; headers carry ``units``."""
     assert row.columns is not None
     params, metrics = row.columns["parameters"], row.columns["metrics"]
-    yield ",".join(["index", "ok", *params, *metrics]) + "\n"
+    units = units or {}
+    named = [f"{n} [{units[n]}]" if units.get(n) else n for n in (*params, *metrics)]
+    yield ",".join(["index", "ok", *named]) + "\n"
     for a, X, Y, ok in iter_rows(session=session, row=row):
         lines = []
         for r in range(X.shape[0]):
@@ -87,12 +89,12 @@ def csv_lines(*, session: Session, row: Study) -> Iterator[str]:
         yield "\n".join(lines) + "\n"
 
 
-def csv_stream(sessions: sessionmaker[Session], study_id: str) -> Iterator[str]:
+def csv_stream(sessions: sessionmaker[Session], study_id: str, units: dict[str, str] | None = None) -> Iterator[str]:
     """:func:`csv_lines` in a session of its own (the response outlives the request's)."""
     with session_scope(sessions) as s:
         row = repo.get_study(session=s, study_id=study_id)
         if row is not None:
-            yield from csv_lines(session=s, row=row)
+            yield from csv_lines(session=s, row=row, units=units)
 
 
 def encode_offset(offset: int, study_id: str, secret: str) -> str:

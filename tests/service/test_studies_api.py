@@ -141,7 +141,7 @@ def test_sample_study_summary_csv_and_kept_histories(client):
     assert csv.headers["content-type"].startswith("text/csv")
     table = np.genfromtxt(io.StringIO(csv.text), delimiter=",", names=True)
     assert table.shape == (300,)
-    np.testing.assert_array_equal(table["chassismax_acceleration"], acc)
+    np.testing.assert_array_equal(table["chassismax_acceleration_ms2"], acc)
     kept = done["result"]["simulations"]
     assert [k["row"] for k in kept] == [b["index"] for b in best[:2]]
     for k in kept:
@@ -367,7 +367,7 @@ def test_a_cancelled_study_keeps_its_finished_rows(make_client):
         # every kept row is right: the model is linear in the force
         x1 = simulate(paper_model(), 2.0, 1e-3).peaks.max["chassis.displacement"].value / 72000.0
         table = np.genfromtxt(io.StringIO("\n".join(rows)), delimiter=",", names=True)
-        assert_close_to_scale(table["chassismax_displacement"], table["impactpeak_force"] * x1, rel=BATCH)
+        assert_close_to_scale(table["chassismax_displacement_m"], table["impactpeak_force_N"] * x1, rel=BATCH)
 
 
 def test_an_interrupted_study_resumes_after_a_restart(database_url, clean_db):

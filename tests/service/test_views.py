@@ -193,3 +193,20 @@ def test_severity_reports_in_engineering_units(client):
     sim = client.post("/v1/simulations", params={"wait": "true"}, json={"preset": "barrier-four-mass"}).json()
     sev = client.get(f"/v1/simulations/{sim['id']}/severity", params={"units": "engineering"}).json()
     assert sev["channels"]["chassis"]["dynamic_crush"]["unit"] == "mm" and sev["units"] == {"time": "ms"}
+
+
+def test_study_csv_headers_carry_units(client):
+    from .test_studies_api import wait_study
+
+    body = {
+        "kind": "grid",
+        "preset": "barrier-four-mass",
+        "metrics": ["impact.dynamic_crush", "chassis.min_acceleration", "energy.max_abs_residual"],
+        "parameters": [{"path": "impact.speed", "values": [12.0, 15.6]}],
+    }
+    done = wait_study(client, client.post("/v1/studies", json=body).json()["id"])
+    header = client.get(f"/v1/studies/{done['id']}/rows.csv").text.splitlines()[0]
+    assert header == (
+        "index,ok,impact.speed [m/s],impact.dynamic_crush [m],chassis.min_acceleration [m/s^2],"
+        "energy.max_abs_residual [J]"
+    )
