@@ -1,8 +1,9 @@
 # SPDX-License-Identifier: BSD-3-Clause
-"""Swagger UI and ReDoc from the service's own static files (fastapi-offline's assets), and the landing page."""
+"""Swagger UI and ReDoc from the service's own static files (fastapi-offline's assets): nothing leaves the machine."""
 
 from __future__ import annotations
 
+from functools import cache
 from pathlib import Path
 
 import fastapi_offline
@@ -16,16 +17,18 @@ OWN_ASSETS = Path(__file__).parent / "static"
 router = APIRouter(include_in_schema=False)
 # ReDoc's bundle draws the Redocly logo from a CDN; served with the service's own icon instead
 REDOC_LOGO = b"https://cdn.redoc.ly/redoc/logo-mini.svg"
-_redoc_js: bytes | None = None
+
+
+@cache
+def _redoc_bundle() -> bytes:
+    """The ReDoc bundle with its logo URL made local (read once)."""
+    return (DOCS_ASSETS / "redoc.standalone.js").read_bytes().replace(REDOC_LOGO, b"/static/docs/favicon.png")
 
 
 @router.get("/static/docs/redoc.standalone.js")
 async def redoc_js() -> Response:
     """fastapi-offline's ReDoc bundle with its one off-machine URL (the logo) replaced by a local asset."""
-    global _redoc_js
-    if _redoc_js is None:
-        _redoc_js = (DOCS_ASSETS / "redoc.standalone.js").read_bytes().replace(REDOC_LOGO, b"/static/docs/favicon.png")
-    return Response(_redoc_js, media_type="text/javascript", headers={"Cache-Control": "public, max-age=3600"})
+    return Response(_redoc_bundle(), media_type="text/javascript", headers={"Cache-Control": "public, max-age=3600"})
 
 
 def mount_static(app: FastAPI) -> None:
