@@ -189,6 +189,32 @@ def _service(url: str | None) -> Iterator[Client]:
             yield Client("http://testserver", http=tc)
 
 
+def _pulse_local(header: Path, channels: list[Path], mean: bool) -> dict[str, Any]:
+    """Severity of an EV5 test in this process: the service's parser and report, nothing stored."""
+    import numpy as np
+
+    from ..kit.problems import ProblemError
+    from ..kit.settings import Settings
+    from ..pulses.parsing import from_ev5
+    from ..pulses.schemas import SeverityOptions
+    from ..pulses.severity import severity_report
+
+    try:
+        files = [(c.name, c.read_text(errors="replace")) for c in channels]
+        parsed = from_ev5(header.read_text(errors="replace"), files, name=None, settings=Settings())
+        series = {c.name: (c.time, c.acceleration) for c in parsed.channels}
+        if mean and len(series) > 1:
+            grids = [t for t, _ in series.values()]
+            if any(g.size != grids[0].size or not np.allclose(g, grids[0]) for g in grids):
+                raise typer.BadParameter("the channels are not on one time grid; their mean is undefined")
+            series["mean"] = (grids[0], np.mean([a for _, a in series.values()], axis=0))
+        return severity_report(
+            series, impact_speed=parsed.impact_speed, options=SeverityOptions(), bias=True, source={"file": header.name}
+        )
+    except ProblemError as exc:
+        raise ApiError(exc.to_problem()) from None
+
+
 @pulse_app.command("metrics")
 def pulse_metrics(
     header: Annotated[Path, typer.Argument(help="The EV5 header file", exists=True, dir_okay=False)],
@@ -201,8 +227,11 @@ def pulse_metrics(
     from ..views.units import convert
 
     try:
-        with _service(url) as c:
-            report = c.pulse_metrics(header, list(channels), mean=mean)
+        if url is None:
+            report = _pulse_local(header, list(channels), mean)
+        else:
+            with Client(url) as c:
+                report = c.pulse_metrics(header, list(channels), mean=mean)
     except (ApiError, OSError) as exc:
         raise _fail(exc) from None
     table = Table("channel", "metric", "value", "unit", "CFC", "times")

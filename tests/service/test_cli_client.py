@@ -142,3 +142,11 @@ def test_cli_against_a_server_run_pulse_metrics_and_a_study(live, tmp_path):
     result = cli("study", str(spec), "--url", live)
     assert result.exit_code == 0, result.output
     assert "succeeded" in result.output and "chassis.max_displacement" in result.output
+
+
+def test_pulse_metrics_in_process():
+    files = [str(DATA / f) for f in ("v10146.EV5", "v10146.093", "v10146.094")]
+    result = cli("pulse", "metrics", *files, "--mean", "--units", "engineering")
+    assert result.exit_code == 0, result.output
+    assert "mean" in result.output and "dynamic_crush" in result.output and " g " in result.output
+    assert cli("pulse", "metrics", files[0], files[0]).exit_code == 2  # a header is no channel file
