@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -175,7 +176,9 @@ def _service(url: str | None) -> Iterator[Client]:
         with Client(url) as c:
             yield c
         return
-    from fastapi.testclient import TestClient
+    with warnings.catch_warnings():  # starlette's notice about its httpx transport is no news to a CLI user
+        warnings.simplefilter("ignore")
+        from fastapi.testclient import TestClient
 
     from ..kit.migrations import upgrade
     from ..kit.settings import Settings
