@@ -150,3 +150,22 @@ def test_pulse_metrics_in_process():
     assert result.exit_code == 0, result.output
     assert "mean" in result.output and "dynamic_crush" in result.output and " g " in result.output
     assert cli("pulse", "metrics", files[0], files[0]).exit_code == 2  # a header is no channel file
+
+
+def test_a_study_in_process(tmp_path, monkeypatch):
+    monkeypatch.delenv("CRASHLPM_DATABASE_URL", raising=False)
+    spec = tmp_path / "grid.json"
+    spec.write_text(
+        json.dumps(
+            {
+                "name": "local grid",
+                "kind": "grid",
+                "preset": "paper-2026",
+                "metrics": ["chassis.max_displacement"],
+                "parameters": [{"path": "impact.peak_force", "values": [40000, 80000]}],
+            }
+        )
+    )
+    result = cli("study", str(spec))
+    assert result.exit_code == 0, result.output
+    assert "local grid" in result.output and "succeeded" in result.output
