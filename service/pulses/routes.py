@@ -16,11 +16,17 @@ from ..kit.csv_export import to_csv
 from ..kit.deps import SessionDep, SettingsDep
 from ..kit.pagination import next_page_token, page_cursor
 from ..kit.problems import PROBLEMS, FastJSON, InvalidScenario, UnsupportedMedia
+from ..views.units import UnitSystem, label, scale_array, scale_severity
 from . import parsing
 from . import repository as repo
 from . import service as pl
 from .schemas import PulseData, PulseList, PulseMetricsQuery, PulseResource, PulseUpload, SeverityReport
 from .severity import pulse_severity
+
+UnitsQuery = Annotated[
+    UnitSystem,
+    Query(description="si (m/s^2, m/s, m, s; the default) or engineering (g, km/h, mm, ms) for metrics and CSV"),
+]
 
 router = APIRouter(prefix="/v1/pulses", tags=["pulses"])
 PulseID = Annotated[str, Path(description="Pulse id (UUID)", max_length=64)]
@@ -167,6 +173,7 @@ def get_pulse_data(
     session: SessionDep,
     channels: Annotated[str | None, Query(description="Comma-separated channel names (default all)")] = None,
     format: Annotated[Literal["json", "csv"], Query(description="CSV needs exactly one channel")] = "json",
+    units: UnitsQuery = "si",
 ) -> Response:
     """Stored samples (acceleration in m/s^2)."""
     p = pl.get(session=session, pulse_id=pulse_id)
@@ -177,8 +184,11 @@ def get_pulse_data(
             raise parsing.invalid(
                 "CSV holds one channel: name it with ?channels=", "/channels", "channels", "one_channel", "query"
             )
-        ((label, (t, a)),) = series.items()
-        return PlainTextResponse(to_csv(t, {label: a}), media_type="text/csv")
+        ((name, (t, a)),) = series.items()
+        t, tu = scale_array(t, "s", units)
+        a, au = scale_array(a, "m/s^2", units)
+        header = [label("time", tu), label(name, au)]
+        return PlainTextResponse(to_csv(t, {name: a}, header), media_type="text/csv")
     return FastJSON(
         {"time": {k: t for k, (t, _) in series.items()}, "acceleration": {k: a for k, (_, a) in series.items()}}
     )
@@ -199,4 +209,4 @@ def pulse_metrics(
     p = pl.get(session=session, pulse_id=pulse_id)
     wanted = [c.strip() for c in query.channels.split(",") if c.strip()] if query.channels else None
     report = pulse_severity(p, channels=wanted, mean=query.mean, options=query, bias=query.bias)
-    return SeverityReport.model_validate(report)
+    return SeverityReport.model_validate(scale_severity(report, query.units))

@@ -162,6 +162,9 @@ class PulseMetricsQuery(SeverityOptions):
     channels: str | None = Field(None, max_length=2000, description="Comma-separated channel names (default all)")
     mean: bool = Field(False, description="Also the sample-by-sample mean of the selected channels")
     bias: bool = Field(True, description="Subtract the mean of the pre-impact samples (t < 0)")
+    units: Literal["si", "engineering"] = Field(
+        "si", description="si (m/s^2, m/s, m, s) or engineering (g, km/h, mm, ms) for values and times"
+    )
 
 
 class SimulationSeverityQuery(SeverityOptions):
@@ -175,6 +178,9 @@ class SimulationSeverityQuery(SeverityOptions):
     body: str | None = Field(
         None, max_length=100, description="Body whose pulse is measured (default: the impact reference body)"
     )
+    units: Literal["si", "engineering"] = Field(
+        "si", description="si (m/s^2, m/s, m, s) or engineering (g, km/h, mm, ms) for values and times"
+    )
 
 
 class SeverityMetricModel(BaseModel):
@@ -183,7 +189,7 @@ class SeverityMetricModel(BaseModel):
     model_config = ConfigDict(extra="allow")
 
     value: float | None = Field(description="Value in `unit`; null when the record does not define it (`reason`)")
-    unit: str = Field(description="SI unit of `value`")
+    unit: str = Field(description="Unit of `value` (SI unless ?units=engineering)")
     cfc: float | None = Field(description="SAE J211 channel frequency class used; null = unfiltered")
     times: dict[str, float] = Field(
         default_factory=dict,
@@ -212,5 +218,7 @@ class SeverityReport(BaseModel):
         description="Per channel (or 'mean'): peak_deceleration [m/s^2], delta_v (largest change) and "
         "delta_v_end (change to the end of the record) [m/s], time_of_zero_velocity [s], dynamic_crush [m], "
         "rebound_velocity [m/s], coefficient_of_restitution [-], equivalent_square_wave [m/s^2], olc [m/s^2], "
-        "clip3ms_continuous/cumulative [m/s^2], hic15/hic36 [-], asi [-]"
+        "clip3ms_continuous/cumulative [m/s^2], hic15/hic36 [-], asi [-] (with ?units=engineering: g, km/h, mm, "
+        "and times in ms)"
     )
+    units: dict[str, str] = Field(default_factory=dict, description="The unit of times, when not SI (ms)")

@@ -127,10 +127,10 @@ def test_timeseries_json_csv_and_selection(client):
     csv = client.get(url, params={"format": "csv", "channels": "chassis.displacement"})
     assert csv.headers["content-type"].startswith("text/csv")
     lines = csv.text.strip().split("\n")
-    assert lines[0] == "time,chassis.displacement" and len(lines) == 2002
+    assert lines[0] == "time [s],chassis.displacement [m]" and len(lines) == 2002
     assert float(lines[157].split(",")[1]) == exact.displacement[3][156]
     via_accept = client.get(url, headers={"Accept": "text/csv"})
-    assert via_accept.text.split("\n")[0].startswith("time,")
+    assert via_accept.text.split("\n")[0].startswith("time [s],")
     assert_problem(client.get(url, params={"channels": "chassis.nope"}), 422, "/channels")
 
 
@@ -249,7 +249,7 @@ def test_bad_scenarios_get_422_naming_the_field(client, body, pointer):
 
 def test_malformed_json_and_oversized_bodies(client):
     resp = client.post("/v1/simulations", content=b"{not json", headers={"content-type": "application/json"})
-    assert_problem(resp, 422)
+    assert assert_problem(resp, 400)["column"] == 2
     huge = {"impact": {"pulse": "tabulated", "samples": [[i * 1e-6, 1.0] for i in range(150_000)]}}
     assert_problem(post(client, huge), 413)
     many = {"impact": {"pulse": "tabulated", "samples": [[i * 1e-6, 1.0] for i in range(100_001)]}}
