@@ -295,6 +295,49 @@ def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Ar
     return np.insert(S, at, Z, axis=1), np.insert(ts, at, [t for _, t, _ in cut]), np.insert(Yd, at, CA @ Z, axis=1)
 
 
+@njit(
+    types.Tuple((types.int64[:, ::1], types.int64[::1], types.int64[::1], F1, F1))(F2, F2, F1, F1),
+    cache=True,
+    nogil=True,
+    error_model="numpy",
+)
+def scan_piece(
+    Y: Array, Yd: Array, dt: Array, scale: Array
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], Array, Array]:  # pragma: no cover - compiled
+    """One piece's channels ``Y`` (derivatives ``Yd``) on its search points, steps ``dt``.
+
+    Raises ``scale`` to each row's largest ``|Y|``. Returns the first point within ``TIE * scale`` of each row's
+    maximum (row 0) and minimum (row 1), then every step where the derivative changes sign, by row and step: its
+    row, step, sign (+1 for a maximum) and the bound of the value inside.
+    """
+    R, M = Y.shape
+    first = np.zeros((2, R), np.int64)
+    rows = np.empty(R * max(M - 1, 0), np.int64)
+    cols = np.empty_like(rows)
+    sgn, bound = np.empty(rows.size), np.empty(rows.size)
+    n = 0
+    for r in range(R):
+        top, low, big = -np.inf, np.inf, 0.0
+        for i in range(M):
+            top, low, big = max(top, Y[r, i]), min(low, Y[r, i]), max(big, abs(Y[r, i]))
+        scale[r] = max(scale[r], big)
+        tie = TIE * scale[r]
+        for i in range(M - 1, -1, -1):
+            if Y[r, i] >= top - tie:
+                first[0, r] = i
+            if -Y[r, i] >= -low - tie:
+                first[1, r] = i
+        for i in range(M - 1):
+            falling = Yd[r, i] > 0
+            if falling == (Yd[r, i + 1] > 0) or not dt[i] > 0:
+                continue
+            s = 1.0 if falling else -1.0
+            rows[n], cols[n], sgn[n] = r, i, s
+            bound[n] = max(s * Y[r, i], s * Y[r, i + 1]) + dt[i] * max(abs(Yd[r, i]), abs(Yd[r, i + 1]))
+            n += 1
+    return first, rows[:n].copy(), cols[:n].copy(), sgn[:n].copy(), bound[:n].copy()
+
+
 def extrema_of(
     names: tuple[str, ...],
     pieces: Sequence[Interval],
@@ -323,26 +366,18 @@ def extrema_of(
         S, ts, Yd = _split_plateaus(pc.A, CA, S, ts)
         Y = C @ S
         dt = np.diff(ts)
-        neg = Yd <= 0
-        change = (neg[:, :-1] != neg[:, 1:]) & (dt[None, :] > 0)
-        rows_all, cols_all = np.nonzero(change)
-        falling = ~neg[rows_all, cols_all]
-        scale = np.maximum(scale, np.max(np.abs(Y), axis=1))
+        first, rows_all, cols_all, sgn_all, bound_all = scan_piece(
+            np.ascontiguousarray(Y), np.ascontiguousarray(Yd), dt, scale
+        )
         tie = TIE * scale
-        for sgn in (1.0, -1.0):
+        for j, sgn in enumerate((1.0, -1.0)):
             bv, bt = best[sgn]
-            top = np.max(sgn * Y, axis=1)
-            k = np.argmax(sgn * Y >= (top - tie)[:, None], axis=1)  # the first sample within rounding of the top
+            k = first[j]
             vals = sgn * Y[np.arange(nch), k]
             upd = vals > bv + tie
             bv[upd], bt[upd] = vals[upd], ts[k][upd]
-            pick = falling if sgn > 0 else ~falling
-            rows, cols = rows_all[pick], cols_all[pick]
-            gl, gr = sgn * Yd[rows, cols], sgn * Yd[rows, cols + 1]
-            bound = np.maximum(sgn * Y[rows, cols], sgn * Y[rows, cols + 1]) + dt[cols] * np.maximum(
-                np.abs(gl), np.abs(gr)
-            )
-            found.append((pi, sgn, rows, cols, bound, C, S, ts, dt))
+            pick = sgn_all == sgn
+            found.append((pi, sgn, rows_all[pick], cols_all[pick], bound_all[pick], C, S, ts, dt))
     for pi, sgn, rows, cols, bound, C, S, ts, dt in found:
         bv, bt = best[sgn]
         keep = bound >= bv[rows]

@@ -19,7 +19,7 @@ from . import absorbed
 from .exosystem import exo_pieces
 from .extrema import MAX_SEARCH_SAMPLES, TAYLOR_RADIUS, extrema_of, settling_time
 from .linalg.eigen import balance, eigenvalues
-from .linalg.expm import doubling, exo_exp, expm
+from .linalg.expm import doubling, exo_exp, expm, van_loan_blocks
 from .model import LinearModel
 from .results import Analysis, EnergyHistory, Extremum, Peaks, SimulationResult
 
@@ -137,26 +137,14 @@ def piece_block(pc: Piece) -> Array:
     return pc.block.T
 
 
-def _balanced_expm(M: Array) -> Array:
-    """``expm(M)`` through an exact balancing similarity: Van Loan's block matrices pair ``-A^T`` with ``A``, whose
-    scales differ most (at h = 3.7 ms on the paper's model: 4e-14 of W instead of 2e-10 unbalanced)."""
-    B, d = balance(np.ascontiguousarray(M))
-    return np.asarray(d[:, None] * expm(B) / d[None, :])
-
-
 def van_loan(A: Array, Q: Array, tau: float) -> Array:
-    """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential.
+    """``W = int_0^tau expm(A s).T Q expm(A s) ds`` by Van Loan's block exponential (compiled).
 
     ``Q`` may be a stack (m, n, n); the result then has the same shape.
     """
-    n = A.shape[0]
-    Qs = Q[None] if Q.ndim == 2 else Q
-    H = np.zeros((Qs.shape[0], 2 * n, 2 * n))
-    H[:, :n, :n] = -A.T
-    H[:, :n, n:] = Qs
-    H[:, n:, n:] = A
-    E = np.stack([_balanced_expm(Hm * tau) for Hm in H])
-    W = np.einsum("mji,mjk->mik", E[:, n:, n:], E[:, :n, n:])
+    Qs = np.ascontiguousarray(Q[None] if Q.ndim == 2 else Q, dtype=float)
+    E = van_loan_blocks(np.ascontiguousarray(A, dtype=float), Qs, float(tau))
+    W = np.einsum("mji,mjk->mik", E[:, 0], E[:, 1])
     return W[0] if Q.ndim == 2 else W
 
 
@@ -318,20 +306,18 @@ def _energy(res: SimulationResult) -> EnergyHistory:
     # cumulative integrals of quadratic forms of the augmented state: damper powers, then load powers
     acc = np.zeros((n_el + n_ld, res.t.size))
     carry = np.zeros(n_el + n_ld)
+    loaded = np.array([n + body_index[ld.body] for ld in model.loads], dtype=int)
     for pc, Z in zip(res.pieces, res.blocks, strict=True):
         assert pc.z_start is not None
         Na = pc.A.shape[0]
         Q = np.zeros((n_el + n_ld, Na, Na))
-        for j in range(n_el):
-            g = np.zeros(Na)
-            g[n : 2 * n] = model.D[j]
-            Q[j] = c[j] * np.outer(g, g)
-        for j, ld in enumerate(model.loads):
-            ev = np.zeros(Na)
-            ev[n + body_index[ld.body]] = 1.0
-            eu = np.zeros(Na)
-            eu[2 * n :] = pc.G[j]
-            Q[n_el + j] = 0.5 * (np.outer(ev, eu) + np.outer(eu, ev))
+        Q[:n_el, n : 2 * n, n : 2 * n] = c[:, None, None] * (model.D[:, :, None] * model.D[:, None, :])
+        if n_ld:
+            # 0.5 (e_v e_u^T + e_u e_v^T): the load's velocity row times its exosystem row, symmetrised
+            half = np.zeros((n_ld, Na))
+            half[:, 2 * n :] = 0.5 * pc.G
+            Q[n_el + np.arange(n_ld), loaded] = half
+            Q[n_el + np.arange(n_ld), :, loaded] += half
         cache: dict[float, Array] = {}
 
         def W(tau: float, pc: Piece = pc, Q: Array = Q, cache: dict[float, Array] = cache) -> Array:
