@@ -319,22 +319,27 @@ def scan_piece(
     for r in range(R):
         top, low, big = -np.inf, np.inf, 0.0
         for i in range(M):
-            top, low, big = max(top, Y[r, i]), min(low, Y[r, i]), max(big, abs(Y[r, i]))
-        scale[r] = max(scale[r], big)
-        tie = TIE * scale[r]
-        for i in range(M - 1, -1, -1):
-            if Y[r, i] >= top - tie:
-                first[0, r] = i
-            if -Y[r, i] >= -low - tie:
-                first[1, r] = i
-        for i in range(M - 1):
+            y = Y[r, i]
+            top, low, big = max(top, y), min(low, y), max(big, abs(y))
+            if i == M - 1:
+                break
             falling = Yd[r, i] > 0
             if falling == (Yd[r, i + 1] > 0) or not dt[i] > 0:
                 continue
             s = 1.0 if falling else -1.0
             rows[n], cols[n], sgn[n] = r, i, s
-            bound[n] = max(s * Y[r, i], s * Y[r, i + 1]) + dt[i] * max(abs(Yd[r, i]), abs(Yd[r, i + 1]))
+            bound[n] = max(s * y, s * Y[r, i + 1]) + dt[i] * max(abs(Yd[r, i]), abs(Yd[r, i + 1]))
             n += 1
+        scale[r] = max(scale[r], big)
+        tie = TIE * scale[r]
+        i = 0
+        while Y[r, i] < top - tie and i < M - 1:
+            i += 1
+        first[0, r] = i
+        i = 0
+        while -Y[r, i] < -low - tie and i < M - 1:
+            i += 1
+        first[1, r] = i
     return first, rows[:n].copy(), cols[:n].copy(), sgn[:n].copy(), bound[:n].copy()
 
 
