@@ -2,8 +2,9 @@
 """Solver benchmark: paper scenario against solve_ivp RK45 and odeint, and batch throughput.
 
 Run: ``.venv/bin/python bench/solver.py`` (one core: BLAS threads are pinned to 1). The single-run ratios are
-medians over nine rounds in which the three solvers alternate; the batch figures are medians over five rounds
-in which the batch and the odeint loop alternate.
+medians over nine rounds in which the three solvers alternate; the cost of the paper's peaks and energies (what a
+stored run computes) is a median over nine rounds in which it alternates with the raw solve; the batch figures are
+medians over five rounds in which the batch and the odeint loop alternate.
 """
 
 from __future__ import annotations
@@ -126,6 +127,18 @@ def main() -> None:
     ratio_rk45 = statistics.median(b / a for a, b in zip(rounds["ours"], rounds["rk45"], strict=True))
     ratio_odeint = statistics.median(b / a for a, b in zip(rounds["ours"], rounds["odeint"], strict=True))
 
+    def with_peaks():
+        r = simulate(paper_model(), END, H)
+        return r.peaks, r.energy
+
+    with_peaks()
+    # the solve with its exact peaks and energy integrals against the raw solve, alternating round by round
+    peak_rounds: list[tuple[float, float]] = []
+    for _ in range(9):
+        peak_rounds.append((per_call(with_peaks, 1, 20), per_call(ours_with_model, 1, 100)))
+    t_peaks = statistics.median(p for p, _ in peak_rounds)
+    peaks_ratio = statistics.median(p / q for p, q in peak_rounds)
+
     r = simulate(model, END, H)
     mine = np.vstack([r.displacement, r.velocity, r.acceleration])
     err_rk45, err_odeint = worst_rel(rk45(), mine), worst_rel(lsoda(), mine)
@@ -147,6 +160,10 @@ def main() -> None:
         f"worst rel. error {err_odeint:.2e}"
     )
     print(f"  crashlpm worst relative error against 40-digit matrix exponentials: {err_ours:.2e}")
+    print(
+        f"  with .peaks and .energy  {t_peaks * 1e6:9.1f} us   {peaks_ratio:.1f}x the raw solve (model built per call, "
+        "median ratio of 9 rounds: " + ", ".join(f"{p / q:.1f}" for p, q in peak_rounds) + ")"
+    )
 
     rng = np.random.default_rng(2026)
     S = 10_000
@@ -206,6 +223,7 @@ def main() -> None:
 
     goal("speedup_vs_odeint", ratio_odeint, ">= 30x", ratio_odeint >= 30, "{:.1f}x")
     goal("speedup_vs_rk45", ratio_rk45, ">= 500x", ratio_rk45 >= 500, "{:.1f}x")
+    goal("paper_peaks_vs_raw_solve", peaks_ratio, "<= 15x", peaks_ratio <= 15, "{:.1f}x")
     goal("worst_relative_error", err_ours, "< 1e-10", err_ours < 1e-10, "{:.2e}")
     goal("batch_throughput", rate, ">= 10000 scenarios/s/core", rate >= 10_000, "{:.0f} scenarios/s")
     goal("batch_vs_odeint_loop", batch_ratio, ">= 100x", batch_ratio >= 100, "{:.1f}x")
