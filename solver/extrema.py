@@ -88,9 +88,7 @@ def plateau_candidates(
     us = np.empty(64)
     n = 0
     for r in range(R):
-        top = 0.0
-        for i in range(M):
-            top = max(top, abs(Yd[r, i]))
+        top = -1.0  # the row's largest |Yd|, found when a step first needs it
         for i in range(M - 1):
             if (Ydd[r, i] < 0) == (Ydd[r, i + 1] < 0):  # the slope keeps its sign: most steps, cheaply
                 continue
@@ -100,6 +98,10 @@ def plateau_candidates(
             if (na != (b <= 0)) | (not dt[i] > 0) | (side * Ydd[r, i] >= 0) | (side * Ydd[r, i + 1] <= 0):
                 continue
             u, p = cubic_turn(a, b, dt[i] * Ydd[r, i], dt[i] * Ydd[r, i + 1])
+            if top < 0:
+                top = 0.0
+                for j in range(M):
+                    top = max(top, abs(Yd[r, j]))
             if side * p >= frac * top:
                 continue
             if n == rows.shape[0]:
@@ -276,10 +278,9 @@ def _split_plateaus(A: Array, CA: Array, S: Array, ts: Array) -> tuple[Array, Ar
     derivatives; returns the states, their times and the derivatives there.
     """
     dt = np.diff(ts)
-    Yd = CA @ S
-    rows, cols, u = plateau_candidates(
-        np.ascontiguousarray(Yd), np.ascontiguousarray((CA @ A) @ S), np.ascontiguousarray(dt, dtype=float), 0.01
-    )
+    both = np.vstack([CA, CA @ A]) @ S  # the derivatives and their slopes
+    Yd = both[: CA.shape[0]]
+    rows, cols, u = plateau_candidates(Yd, both[CA.shape[0] :], np.ascontiguousarray(dt, dtype=float), 0.01)
     if rows.size == 0:
         return S, ts, Yd
     cut: list[tuple[int, float, Array]] = []
