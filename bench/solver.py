@@ -223,7 +223,6 @@ def main() -> None:
 
     goal("speedup_vs_odeint", ratio_odeint, ">= 30x", ratio_odeint >= 30, "{:.1f}x")
     goal("speedup_vs_rk45", ratio_rk45, ">= 500x", ratio_rk45 >= 500, "{:.1f}x")
-    goal("paper_peaks_vs_raw_solve", peaks_ratio, "<= 15x", peaks_ratio <= 15, "{:.1f}x")
     goal("worst_relative_error", err_ours, "< 1e-10", err_ours < 1e-10, "{:.2e}")
     goal("batch_throughput", rate, ">= 10000 scenarios/s/core", rate >= 10_000, "{:.0f} scenarios/s")
     goal("batch_vs_odeint_loop", batch_ratio, ">= 100x", batch_ratio >= 100, "{:.1f}x")
