@@ -90,6 +90,8 @@ def test_a_fit_on_its_bound_that_explains_little_says_so(client, nhtsa):  # noqa
     warned = {w["code"]: w for w in res["warnings"]}
     assert warned["on_bound"]["pointer"] == "/parameters/0/lower"
     assert f"{r2:.3g}" in warned["poor_fit"]["message"] and warned["poor_fit"]["hint"]
+    page = client.get(f"/calibrations/{done['id']}").text
+    assert "not converged" in page and "on_bound" in page and "poor_fit" in page
 
 
 def test_acceleration_target_with_two_parameters(client, nhtsa):  # noqa: F811

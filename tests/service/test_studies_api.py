@@ -273,6 +273,8 @@ def test_an_optimisation_says_when_it_did_not_converge_or_ended_on_a_bound(clien
         codes["iteration_limit"]["pointer"] == "/max_iterations"
         and "max_iterations" in codes["iteration_limit"]["hint"]
     )
+    page = client.get(f"/studies/{done['id']}").text
+    assert "did not converge" in page and "iteration_limit" in page and "/max_iterations" in page
     # long enough to converge: on the lower bound of the force, and it says so
     body |= {"max_iterations": 300, "tolerance": 1e-8, "parameters": body["parameters"][:1]}
     res = wait_study(client, post(client, body)["id"])["result"]
