@@ -33,7 +33,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from solver import G0, cfc_filter, clip, hic, hic_reference, remove_bias, severity  # noqa: E402
+from solver import G0, SEVERITY_KEYS, cfc_filter, clip, hic, hic_reference, remove_bias, severity  # noqa: E402
 
 DATA = Path(
     os.environ.get("CRASHLPM_NHTSA_10146") or Path(__file__).resolve().parents[1] / "tests" / "data" / "nhtsa-10146"
@@ -84,7 +84,7 @@ def main() -> None:
         "3 ms clips (CFC 180)": lambda: clip(tz, -a180),
     }
     print(f"Channel: {label}, {t.size} samples at {dt * 1e6:.0f} us")
-    print(f"  severity(): 4 filters + 13 metrics    {t_sev * 1e3:8.2f} ms per call")
+    print(f"  severity(): 4 filters + {len(SEVERITY_KEYS)} metrics    {t_sev * 1e3:8.2f} ms per call")
     for name, fn in parts.items():
         print(f"    of which {name:<28s} {per_call(fn, repeat=5, number=5) * 1e3:8.2f} ms")
     print(
