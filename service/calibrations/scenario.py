@@ -7,29 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from ..kit.problems import InvalidScenario
+from ..kit.problems import field_problem
 from ..presets.catalog import PRESETS
 from ..simulations.build import solver_model
-from ..simulations.parameters import Parameter, UnknownParameter, lookup, parameters, value_of
+from ..simulations.parameters import Parameter, UnknownParameter, lookup, parameters, path_problem, value_of
 from ..simulations.schemas import Scenario
 from .schemas import CalibrationRequest
-
-
-def err(pointer: str, detail: str, code: str, **extra: Any) -> InvalidScenario:
-    """A 422 naming one field of the request."""
-    return InvalidScenario(
-        detail,
-        errors=[
-            {
-                "source": "body",
-                "pointer": pointer,
-                "field": pointer.strip("/").replace("/", "."),
-                "detail": detail,
-                "code": code,
-                **extra,
-            }
-        ],
-    )
 
 
 def base_document(req: CalibrationRequest, impact_speed: float) -> dict[str, Any]:
@@ -67,17 +50,11 @@ def fitted_parameters(req: CalibrationRequest, scenario: Scenario) -> list[Param
         try:
             q = lookup(scenario, p.path, table)
         except UnknownParameter as exc:
-            raise err(
-                f"/parameters/{i}/path",
-                str(exc),
-                "unknown_path",
-                closest=exc.closest[0] if exc.closest else None,
-                choices=exc.choices,
-            ) from None
+            raise path_problem(f"/parameters/{i}/path", exc) from None
         for label in ("lower", "upper", "initial"):
             v = getattr(p, label)
             if v is not None and not q.bounds.contains(v):
-                raise err(
+                raise field_problem(
                     f"/parameters/{i}/{label}",
                     f"{p.path} = {v:g} is outside its range [{q.bounds.lower:g}, {q.bounds.upper:g}] {q.unit}",
                     "out_of_range",

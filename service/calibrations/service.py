@@ -14,7 +14,7 @@ from solver import cfc_filter
 
 from ..kit.db import as_utc, utcnow
 from ..kit.jobs import TERMINAL, JobState
-from ..kit.problems import NotFound
+from ..kit.problems import NotFound, field_problem
 from ..kit.runner import JobContext, JobKind
 from ..kit.settings import Settings
 from ..presets.catalog import PRESETS
@@ -27,7 +27,7 @@ from ..simulations.schemas import Scenario
 from . import repository as repo
 from .fitting import execute
 from .models import Calibration
-from .scenario import base_document, body_of, err, fitted_parameters, start_values
+from .scenario import base_document, body_of, fitted_parameters, start_values
 from .schemas import CalibrationRequest
 
 KIND = "calibration"
@@ -36,20 +36,20 @@ KIND = "calibration"
 def check(*, session: Session, settings: Settings, req: CalibrationRequest) -> Pulse:
     """Everything that can be checked before the job is accepted, as 422s naming the field."""
     if req.preset is not None and req.preset not in PRESETS:
-        raise err("/preset", f"no preset {req.preset!r}; presets are {sorted(PRESETS)}", "unknown_preset")
+        raise field_problem("/preset", f"no preset {req.preset!r}; presets are {sorted(PRESETS)}", "unknown_preset")
     if req.max_evaluations > settings.max_calibration_evaluations:
-        raise err(
+        raise field_problem(
             "/max_evaluations", f"at most {settings.max_calibration_evaluations} evaluations", "too_many_evaluations"
         )
     pulse = pulses_repo.get_pulse(session=session, pulse_id=req.pulse_id)
     if pulse is None:
-        raise err("/pulse_id", f"no pulse {req.pulse_id}", "unknown_pulse")
+        raise field_problem("/pulse_id", f"no pulse {req.pulse_id}", "unknown_pulse")
     chans = select_channels(pulse, req.channels, source="body", pointer="/channels")
     t, _ = mean_of(chans, source="body", pointer="/channels")
     if req.window.end > t[-1] + 1e-12:
-        raise err("/window/end", f"the pulse ends at {t[-1]:g} s", "beyond_record")
+        raise field_problem("/window/end", f"the pulse ends at {t[-1]:g} s", "beyond_record")
     if req.cfc != "none" and chans[0].sample_interval is None:
-        raise err("/cfc", "a filtered fit needs uniformly sampled data; use cfc 'none'", "non_uniform")
+        raise field_problem("/cfc", "a filtered fit needs uniformly sampled data; use cfc 'none'", "non_uniform")
     doc = base_document(req, pulse.impact_speed)
     params = fitted_parameters(req, Scenario.model_validate(doc))
     start = start_values(req, doc, params)
@@ -62,7 +62,7 @@ def check(*, session: Session, settings: Settings, req: CalibrationRequest) -> P
             except ValidationError as exc:
                 e = exc.errors()[0]
                 loc = ".".join(map(str, e["loc"]))
-                raise err(
+                raise field_problem(
                     f"/parameters/{i}/{label}",
                     f"{p.path} = {values[i]:g} makes the scenario invalid at {loc}: {e['msg']}",
                     "invalid_scenario",
@@ -70,12 +70,12 @@ def check(*, session: Session, settings: Settings, req: CalibrationRequest) -> P
     sc = Scenario.model_validate(set_values(doc, params, start))
     body = body_of(req, sc)
     if body not in solver_model(sc).body_names:
-        raise err("/body", f"no body {body!r} in the model", "unknown_body")
+        raise field_problem("/body", f"no body {body!r} in the model", "unknown_body")
     if chans[0].sample_interval is not None and req.cfc != "none":
         try:
             cfc_filter(np.zeros(8), chans[0].sample_interval, int(req.cfc))
         except ValueError as exc:
-            raise err("/cfc", str(exc), "invalid_filter") from exc
+            raise field_problem("/cfc", str(exc), "invalid_filter") from exc
     return pulse
 
 

@@ -231,6 +231,15 @@ def add_exception_handlers(app: FastAPI) -> None:
         )
 
 
+def field_problem(pointer: str, detail: str, code: str, **extra: Any) -> InvalidScenario:
+    """A 422 naming one field of the request body (``extra`` adds members such as ``closest`` and ``choices``)."""
+    field = pointer.strip("/").replace("/", ".")
+    return InvalidScenario(
+        detail,
+        errors=[{"source": "body", "pointer": pointer, "field": field, "detail": detail, "code": code, **extra}],
+    )
+
+
 def unknown_choice(
     given: str, choices: list[str], *, what: str, pointer: str, source: str = "query", code: str | None = None
 ) -> InvalidScenario:

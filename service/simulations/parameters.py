@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from solver import BATCH_PULSES, Element, LinearModel, Load, NonlinearModel, Tabulated, make_pulse
 
+from ..kit.problems import InvalidScenario, field_problem
 from . import schemas as sch
 from .build import VEHICLE_BODIES, VEHICLE_LINKS, Model, Run
 from .schemas import Bounds, ContactSpec, ElasticPlasticSpec, LinearSpec, Scenario
@@ -193,6 +194,12 @@ class UnknownParameter(KeyError):
 
     def __str__(self) -> str:
         return str(self.args[0])
+
+
+def path_problem(pointer: str, exc: UnknownParameter) -> InvalidScenario:
+    """A 422 at ``pointer`` for an unknown path, naming the closest match and listing the valid paths."""
+    closest = exc.closest[0] if exc.closest else None
+    return field_problem(pointer, str(exc), "unknown_path", closest=closest, choices=exc.choices)
 
 
 def lookup(scenario: Scenario, path: str, table: dict[str, Parameter] | None = None) -> Parameter:

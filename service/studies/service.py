@@ -16,12 +16,12 @@ from solver import PEAK_KEYS, LinearModel
 
 from ..kit.db import as_utc, utcnow
 from ..kit.jobs import TERMINAL, JobState
-from ..kit.problems import Conflict, InvalidScenario, NotFound
+from ..kit.problems import Conflict, InvalidScenario, NotFound, field_problem
 from ..kit.settings import Settings
 from ..presets.catalog import PRESETS
 from ..simulations.build import Model, Run, build_run
 from ..simulations.metrics import ELEMENT_KEYS, ENERGY_KEYS, IMPACT_KEYS
-from ..simulations.parameters import Parameter, UnknownParameter, lookup, parameters, set_values
+from ..simulations.parameters import Parameter, UnknownParameter, lookup, parameters, path_problem, set_values
 from ..simulations.schemas import Scenario
 from ..simulations.service import check_limits
 from ..views.units import metric_unit
@@ -31,23 +31,6 @@ from .evaluation import batch_plan
 from .models import Study
 from .schemas import StudyRequest
 from .table import row_page
-
-
-def err(pointer: str, detail: str, code: str, **extra: Any) -> InvalidScenario:
-    """A 422 naming one field of the request."""
-    return InvalidScenario(
-        detail,
-        errors=[
-            {
-                "source": "body",
-                "pointer": pointer,
-                "field": pointer.strip("/").replace("/", "."),
-                "detail": detail,
-                "code": code,
-                **extra,
-            }
-        ],
-    )
 
 
 @dataclass(frozen=True)
@@ -126,13 +109,7 @@ def _check_parameters(req: StudyRequest, sc: Scenario, settings: Settings) -> li
         try:
             params.append(lookup(sc, p.path, table))
         except UnknownParameter as exc:
-            raise err(
-                f"/parameters/{i}/path",
-                str(exc),
-                "unknown_path",
-                closest=exc.closest[0] if exc.closest else None,
-                choices=exc.choices,
-            ) from None
+            raise path_problem(f"/parameters/{i}/path", exc) from None
     extremes = _extremes(req)
     for i, (field, vals) in enumerate(extremes):
         for v in vals:
@@ -170,12 +147,14 @@ def _valid(
     """A 422 at ``pointer`` unless the document with these values is a valid scenario within the limits."""
     for p, v in zip(params, values, strict=True):
         if not p.bounds.contains(v):
-            raise err(pointer, f"{what}: {p.path} must lie in [{p.bounds.lower:g}, {p.bounds.upper:g}] {p.unit}", code)
+            raise field_problem(
+                pointer, f"{what}: {p.path} must lie in [{p.bounds.lower:g}, {p.bounds.upper:g}] {p.unit}", code
+            )
     try:
         check_limits(Scenario.model_validate(set_values(doc, params, values)), settings)
     except (ValidationError, InvalidScenario) as exc:
         msg = exc.errors()[0]["msg"] if isinstance(exc, ValidationError) else exc.detail
-        raise err(pointer, f"{what}: {msg}", code) from None
+        raise field_problem(pointer, f"{what}: {msg}", code) from None
 
 
 def _check_metrics(req: StudyRequest, model: Model) -> None:
@@ -193,7 +172,7 @@ def _check_metrics(req: StudyRequest, model: Model) -> None:
         close = difflib.get_close_matches(m, every, n=1, cutoff=0.5)
         hint = {"closest": close[0] if close else None, "choices": every}
         if group not in groups:
-            raise err(
+            raise field_problem(
                 pointer,
                 f"{m} is not a metric: no body or element {group!r} (groups: {sorted(groups)})"
                 + (f"; did you mean {close[0]!r}?" if close else ""),
@@ -201,7 +180,7 @@ def _check_metrics(req: StudyRequest, model: Model) -> None:
                 **hint,
             )
         if key not in groups[group]:
-            raise err(
+            raise field_problem(
                 pointer,
                 f"{m} is not a metric; {group} has {sorted(groups[group])}"
                 + (f"; did you mean {close[0]!r}?" if close else ""),
@@ -214,7 +193,7 @@ def check(*, settings: Settings, req: StudyRequest) -> tuple[Plan, int]:
     """422s naming the field for what the schema cannot see; returns the plan and the number of rows."""
     if req.preset is not None and req.preset not in PRESETS:
         close = difflib.get_close_matches(req.preset, sorted(PRESETS), n=1, cutoff=0.4)
-        raise err(
+        raise field_problem(
             "/preset",
             f"unknown preset; one of {sorted(PRESETS)}" + (f"; did you mean {close[0]!r}?" if close else ""),
             "unknown_preset",
@@ -225,19 +204,21 @@ def check(*, settings: Settings, req: StudyRequest) -> tuple[Plan, int]:
     try:
         check_limits(sc, settings)
     except InvalidScenario as exc:
-        raise err("/base" + (exc.errors or [{}])[0].get("pointer", ""), exc.detail or "over a limit", "limit") from None
+        raise field_problem(
+            "/base" + (exc.errors or [{}])[0].get("pointer", ""), exc.detail or "over a limit", "limit"
+        ) from None
     _check_parameters(req, sc, settings)
     _check_metrics(req, solver_model_of(sc))
     rows = design_size(req)
     if rows > settings.max_study_scenarios:
         pointer = {"grid": "/parameters", "optimize": "/max_iterations"}.get(req.kind, "/n")
-        raise err(
+        raise field_problem(
             pointer,
             f"the study has {rows} scenarios, beyond the limit of {settings.max_study_scenarios}",
             "too_many_scenarios",
         )
     if req.kind == "sensitivity" and req.n is not None and (req.n & (req.n - 1) or req.n < 16):
-        raise err("/n", "Saltelli sampling needs n to be a power of 2, at least 16", "not_power_of_two")
+        raise field_problem("/n", "Saltelli sampling needs n to be a power of 2, at least 16", "not_power_of_two")
     return plan_of(req), rows
 
 
@@ -346,7 +327,9 @@ def row_scenario(*, session: Session, row: Study, index: int) -> Scenario:
     try:
         return Scenario.model_validate(doc)
     except ValidationError as exc:
-        raise err("/index", f"row {index} is not a valid scenario: {exc.errors()[0]['msg']}", "invalid_row") from None
+        raise field_problem(
+            "/index", f"row {index} is not a valid scenario: {exc.errors()[0]['msg']}", "invalid_row"
+        ) from None
 
 
 def column_units(row: Study) -> dict[str, str]:
