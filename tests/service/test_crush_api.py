@@ -135,7 +135,9 @@ def test_impact_reports_the_vehicle_level_numbers(client):
     k, ku = element["stiffness"], element["unloading_stiffness"]
     # one mass on a bilinear spring: everything in closed form
     assert_close_to_scale(im["absorbed_energy"], 0.5 * m * v0**2, rel=SINGLE_RUN, what="absorbed = kinetic")
-    assert im["absorbed_energy_by_element"] == {element["name"]: pytest.approx(im["absorbed_energy"], rel=1e-12)}
+    held = im["absorbed_energy_by_element"]
+    assert list(held) == [element["name"]]
+    assert_close_to_scale(held[element["name"]], im["absorbed_energy"], rel=SAME, what="one element holds it all")
     crush = v0 * math.sqrt(m / k)
     assert_close_to_scale(im["permanent_crush"], crush * (1 - k / ku), crush, SINGLE_RUN, what="static crush")
     assert_close_to_scale(im["peak_deceleration"], k * crush / m, rel=SINGLE_RUN, what="peak deceleration")

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from solver import G0, NEEDS_IMPACT_SPEED, SEVERITY_KEYS
 
-from ..accuracy import PULSE, assert_close_to_scale
+from ..accuracy import PULSE, SAME, assert_close_to_scale
 from .test_api import assert_problem, post
 
 
@@ -124,7 +124,7 @@ def test_a_force_pulse_run_has_no_impact_speed(client):
     exact = paper["metrics"]["chassis"]
     assert c["peak_deceleration"]["value"] == exact["max_acceleration"]
     assert c["peak_deceleration"]["source"] == "exact"
-    assert c["delta_v"]["value"] == pytest.approx(exact["max_velocity"], rel=1e-12)
+    assert_close_to_scale(c["delta_v"]["value"], exact["max_velocity"], rel=SAME, what="delta-v, exact")
     assert_problem(client.get(f"/v1/simulations/{paper['id']}/severity", params={"body": "chasis"}), 422, "/body")
     assert (
         "did you mean 'chassis'"

@@ -10,7 +10,9 @@ from scipy.optimize import linear_sum_assignment
 
 from solver.linalg.eigen import balance, eigenvalues
 
-_TOL = 1e-12  # relative to ||A||_2; both codes are backward stable, so they differ by ~kappa * eps * ||A||
+from ..accuracy import KERNEL
+
+_TOL = KERNEL  # relative to ||A||_2; both codes are backward stable, so they differ by ~kappa * eps * ||A||
 
 
 def _eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -148,7 +148,7 @@ def test_square_pulse_hic_is_exactly_500():
     for window in (0.015, 0.036):
         r = hic(t, a, window=window)
         assert_close_to_scale(r.value, 0.005 * 100.0**2.5, rel=PULSE, what="HIC")
-        assert r.t1 == pytest.approx(0.0, abs=1e-15) and r.t2 == pytest.approx(0.005, abs=1e-15)
+        assert_close_to_scale([r.t1, r.t2], [0.0, 0.005], 0.005, PULSE, what="HIC window")
         assert r.window == window
         assert_close_to_scale(hic_reference(t, a, window=window).value, 500.0, rel=PULSE, what="reference HIC")
 
@@ -408,7 +408,7 @@ def test_clip_of_a_square_pulse():
     d = [0.0, 0.0, 300.0, 300.0, 0.0, 0.0]
     r = clip(t, d)
     assert r.continuous == 300.0 and r.cumulative == 300.0 and r.duration == 0.003
-    assert r.t_start == pytest.approx(0.0, abs=1e-15)
+    assert_close_to_scale(r.t_start, 0.0, 0.005, PULSE, what="clip window start")
 
 
 @pytest.mark.parametrize("T", [0.01, 0.03, 0.1])
@@ -431,7 +431,7 @@ def test_clip_of_a_triangle_is_exact():
     r = clip([0.0, T / 2, T], [0.0, D, 0.0])
     assert_close_to_scale(r.continuous, D * (1 - 0.003 / T), D, PULSE, what="continuous clip")
     assert_close_to_scale(r.cumulative, D * (1 - 0.003 / T), D, PULSE, what="cumulative clip")
-    assert r.t_start == pytest.approx(T / 2 - 0.0015, rel=1e-12)
+    assert_close_to_scale(r.t_start, T / 2 - 0.0015, T, PULSE, what="clip window start")
 
 
 def test_continuous_and_cumulative_clips_differ_on_two_peaks():
@@ -524,7 +524,8 @@ def test_half_sine_deceleration_kinematics_in_closed_form():
     d = np.where((t >= 0) & (t <= T), D * np.sin(math.pi * np.clip(t, 0.0, T) / T), 0.0)
     r = severity(t, -d, impact_speed=v0, **RAW)
     assert_close_to_scale(r["peak_deceleration"].value, D, rel=PULSE, what="peak (a sample)")
-    assert r["peak_deceleration"].times == {"t_peak": pytest.approx(T / 2, rel=1e-12)}
+    assert set(r["peak_deceleration"].times) == {"t_peak"}
+    assert_close_to_scale(r["peak_deceleration"].times["t_peak"], T / 2, T, PULSE, what="time of the peak")
     # the interpolant of 16,000 samples against the sine: its own O(n^-2) error, not an accuracy
     assert_close_to_scale(r["delta_v"].value, dv, rel=1e-7, what="delta-v")
     assert r["time_of_zero_velocity"].value == pytest.approx(t0, rel=1e-7)
@@ -628,7 +629,7 @@ def test_asi_1998_moving_average_closed_forms():
     a = [0.0, 0.0, -8 * G0, -8 * G0, 0.0, 0.0]
     r = severity(t, a, impact_speed=30.0, **RAW)
     assert_close_to_scale(r["asi"].value, 8 / 12, rel=PULSE, what="ASI of the plateau")
-    assert r["asi"].times["t_end"] - r["asi"].times["t_start"] == pytest.approx(0.05, rel=1e-12)
+    assert_close_to_scale(r["asi"].times["t_end"] - r["asi"].times["t_start"], 0.05, rel=PULSE, what="window")
     # half sine D sin(pi t / T), T > 50 ms: the centred window holds (2 D T / pi) sin(pi 0.05 / (2 T))
     D, delta = 300.0, 0.05
     for T in (0.08, 0.12):

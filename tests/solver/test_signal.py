@@ -222,8 +222,10 @@ def test_remove_bias():
 
 def test_detect_time_zero():
     t = np.array([-0.002, -0.001, 0.0, 0.001, 0.002])
-    assert detect_time_zero(t, [0.0, 0.1, -0.4, -2.0, -5.0], threshold=1.0) == pytest.approx(0.000375, rel=1e-12)
-    assert detect_time_zero(t, [0.0, 0.5, 3.0, 0.0, 0.0], threshold=1.0) == pytest.approx(-0.0008, rel=1e-12)
+    t0 = detect_time_zero(t, [0.0, 0.1, -0.4, -2.0, -5.0], threshold=1.0)
+    assert_close_to_scale(t0, 0.000375, 0.004, PULSE, what="time zero, falling")
+    t0 = detect_time_zero(t, [0.0, 0.5, 3.0, 0.0, 0.0], threshold=1.0)
+    assert_close_to_scale(t0, -0.0008, 0.004, PULSE, what="time zero, rising")
     assert detect_time_zero(t, [2.0, 0.0, 0.0, 0.0, 0.0], threshold=1.0) == -0.002
     assert detect_time_zero(t, [0.0, 0.1, 0.2, 0.1, 0.0], threshold=1.0) is None
     assert detect_time_zero([0.0, 1.0, 1.0], [0.0, 0.0, 5.0], threshold=1.0) == 1.0
