@@ -12,6 +12,8 @@ import numpy as np
 from pydantic import ValidationError
 from sqlalchemy.orm import Session
 
+from solver import forward_pulse
+
 from ..kit.codec import unpack
 from ..kit.db import as_utc, session_scope, utcnow
 from ..kit.jobs import TERMINAL, JobState
@@ -274,9 +276,10 @@ def simulation_severity(*, session: Session, sim: Simulation, query: SimulationS
         first={"velocity": float(v[0]), "displacement": float(x[0])},
         last_velocity=float(v[-1]),
     )
+    forward, speed = forward_pulse(a, v)
     return severity_report(
-        {body: (np.asarray(t, dtype=float), -a)},
-        impact_speed=None if impact is None else float(-v[0]),
+        {body: (np.asarray(t, dtype=float), forward)},
+        impact_speed=None if impact is None else speed,
         options=query,
         bias=False,
         source={"simulation": sim.id, "body": body},
